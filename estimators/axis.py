@@ -75,21 +75,22 @@ def reference_filter(design: KalmanDesign, x0=None):
     return kf
 
 
+STEADY_TOL = 1e-14
+"""Relative change of the covariance below which a step counts as converged (round-off level)."""
+STEADY_STEPS = 50
+"""Converged steps in a row after which the gain is frozen: the steady-state Kalman filter."""
+
+
 @nb.njit(cache=True)
-def kalman_step_flat(x, P, F, Q, H, R, z0, z1):
-    """:func:`kalman_step` on row-major flat matrices (``P``, ``F``, ``Q`` 9, ``H`` 6, ``R`` 4).
+def kalman_covariance_flat(P, F, Q, H, R, K):
+    """The data-independent half of :func:`kalman_step_flat`: ``P`` through predict + update in
+    place, the gain ``K`` (3×2 row-major, 6) of this step into ``K``.
 
-    For compiled callers that keep the matrices in a parameter vector: slices of it are views,
-    where reshaping a slice to 2-D would copy it on every call.
-
-    The same recursion as filterpy (``P = F P Fᵀ + Q``; ``K = P Hᵀ S⁻¹``; Joseph form
-    ``P = (I − K H) P (I − K H)ᵀ + K R Kᵀ``) written out on scalars: no temporaries are allocated
-    (allocation would cost more than the arithmetic), and the 2×2 ``S`` is inverted in closed form.
+    Returns the largest change of an entry of ``P`` relative to the largest entry: once the
+    Riccati recursion has converged (a change at round-off level), the gain is the steady-state
+    gain and only :func:`kalman_state_flat` needs to run.
     """
     # predict
-    x0 = F[0] * x[0] + F[1] * x[1] + F[2] * x[2]
-    x1 = F[3] * x[0] + F[4] * x[1] + F[5] * x[2]
-    x2 = F[6] * x[0] + F[7] * x[1] + F[8] * x[2]
     a00 = F[0] * P[0] + F[1] * P[3] + F[2] * P[6]
     a01 = F[0] * P[1] + F[1] * P[4] + F[2] * P[7]
     a02 = F[0] * P[2] + F[1] * P[5] + F[2] * P[8]
@@ -125,11 +126,7 @@ def kalman_step_flat(x, P, F, Q, H, R, z0, z1):
     k00, k01 = c00 * i00 + c01 * i10, c00 * i01 + c01 * i11
     k10, k11 = c10 * i00 + c11 * i10, c10 * i01 + c11 * i11
     k20, k21 = c20 * i00 + c21 * i10, c20 * i01 + c21 * i11
-    y0 = z0 - (h00 * x0 + h01 * x1 + h02 * x2)
-    y1 = z1 - (h10 * x0 + h11 * x1 + h12 * x2)
-    x[0] = x0 + k00 * y0 + k01 * y1
-    x[1] = x1 + k10 * y0 + k11 * y1
-    x[2] = x2 + k20 * y0 + k21 * y1
+    K[0], K[1], K[2], K[3], K[4], K[5] = k00, k01, k10, k11, k20, k21
     # Joseph form with A = I − K H
     m00, m01, m02 = 1.0 - (k00 * h00 + k01 * h10), -(k00 * h01 + k01 * h11), -(k00 * h02 + k01 * h12)
     m10, m11, m12 = -(k10 * h00 + k11 * h10), 1.0 - (k10 * h01 + k11 * h11), -(k10 * h02 + k11 * h12)
@@ -150,15 +147,49 @@ def kalman_step_flat(x, P, F, Q, H, R, z0, z1):
     e10, e11 = k10 * r00 + k11 * r10, k10 * r01 + k11 * r11
     e20, e21 = k20 * r00 + k21 * r10, k20 * r01 + k21 * r11
     # P = B Aᵀ + (K R) Kᵀ
-    P[0] = b00 * m00 + b01 * m01 + b02 * m02 + e00 * k00 + e01 * k01
-    P[1] = b00 * m10 + b01 * m11 + b02 * m12 + e00 * k10 + e01 * k11
-    P[2] = b00 * m20 + b01 * m21 + b02 * m22 + e00 * k20 + e01 * k21
-    P[3] = b10 * m00 + b11 * m01 + b12 * m02 + e10 * k00 + e11 * k01
-    P[4] = b10 * m10 + b11 * m11 + b12 * m12 + e10 * k10 + e11 * k11
-    P[5] = b10 * m20 + b11 * m21 + b12 * m22 + e10 * k20 + e11 * k21
-    P[6] = b20 * m00 + b21 * m01 + b22 * m02 + e20 * k00 + e21 * k01
-    P[7] = b20 * m10 + b21 * m11 + b22 * m12 + e20 * k10 + e21 * k11
-    P[8] = b20 * m20 + b21 * m21 + b22 * m22 + e20 * k20 + e21 * k21
+    n0 = b00 * m00 + b01 * m01 + b02 * m02 + e00 * k00 + e01 * k01
+    n1 = b00 * m10 + b01 * m11 + b02 * m12 + e00 * k10 + e01 * k11
+    n2 = b00 * m20 + b01 * m21 + b02 * m22 + e00 * k20 + e01 * k21
+    n3 = b10 * m00 + b11 * m01 + b12 * m02 + e10 * k00 + e11 * k01
+    n4 = b10 * m10 + b11 * m11 + b12 * m12 + e10 * k10 + e11 * k11
+    n5 = b10 * m20 + b11 * m21 + b12 * m22 + e10 * k20 + e11 * k21
+    n6 = b20 * m00 + b21 * m01 + b22 * m02 + e20 * k00 + e21 * k01
+    n7 = b20 * m10 + b21 * m11 + b22 * m12 + e20 * k10 + e21 * k11
+    n8 = b20 * m20 + b21 * m21 + b22 * m22 + e20 * k20 + e21 * k21
+    scale = max(abs(n0), abs(n4), abs(n8))
+    change = max(abs(n0 - P[0]), abs(n1 - P[1]), abs(n2 - P[2]), abs(n3 - P[3]), abs(n4 - P[4]),
+                 abs(n5 - P[5]), abs(n6 - P[6]), abs(n7 - P[7]), abs(n8 - P[8]))
+    P[0], P[1], P[2], P[3], P[4], P[5], P[6], P[7], P[8] = n0, n1, n2, n3, n4, n5, n6, n7, n8
+    return change / scale
+
+
+@nb.njit(cache=True)
+def kalman_state_flat(x, K, F, H, z0, z1):
+    """The state half of :func:`kalman_step_flat`: ``x ← F x``, then ``x += K (z − H x)``."""
+    x0 = F[0] * x[0] + F[1] * x[1] + F[2] * x[2]
+    x1 = F[3] * x[0] + F[4] * x[1] + F[5] * x[2]
+    x2 = F[6] * x[0] + F[7] * x[1] + F[8] * x[2]
+    y0 = z0 - (H[0] * x0 + H[1] * x1 + H[2] * x2)
+    y1 = z1 - (H[3] * x0 + H[4] * x1 + H[5] * x2)
+    x[0] = x0 + K[0] * y0 + K[1] * y1
+    x[1] = x1 + K[2] * y0 + K[3] * y1
+    x[2] = x2 + K[4] * y0 + K[5] * y1
+
+
+@nb.njit(cache=True)
+def kalman_step_flat(x, P, F, Q, H, R, z0, z1):
+    """:func:`kalman_step` on row-major flat matrices (``P``, ``F``, ``Q`` 9, ``H`` 6, ``R`` 4).
+
+    For compiled callers that keep the matrices in a parameter vector: slices of it are views,
+    where reshaping a slice to 2-D would copy it on every call.
+
+    The same recursion as filterpy (``P = F P Fᵀ + Q``; ``K = P Hᵀ S⁻¹``; Joseph form
+    ``P = (I − K H) P (I − K H)ᵀ + K R Kᵀ``) written out on scalars: no temporaries are allocated
+    (allocation would cost more than the arithmetic), and the 2×2 ``S`` is inverted in closed form.
+    """
+    K = np.empty(6)
+    kalman_covariance_flat(P, F, Q, H, R, K)
+    kalman_state_flat(x, K, F, H, z0, z1)
 
 
 @nb.njit(cache=True)
@@ -175,18 +206,27 @@ def kalman_step(x, P, F, Q, H, R, z0, z1):
 
 @nb.njit(cache=True)
 def kalman_run(F, Q, H, R, P0, angle, rate, x_out, var_out):
-    """Filter whole records: ``angle``/``rate`` (n, 3) → states (n, 3 axes, 3) and variances."""
+    """Filter whole records: ``angle``/``rate`` (n, 3) → states (n, 3 axes, 3) and variances.
+
+    The three axes share ``F, Q, H, R, P0``, so their covariance (and gain) sequence is one and the
+    same: it is propagated once per step, and frozen once converged (:func:`kalman_covariance_flat`).
+    """
     n = angle.shape[0]
+    x = np.zeros((3, 3))
     for a in range(3):
-        x = np.zeros(3)
-        x[0] = angle[0, a]
-        P = P0.copy()
-        Pf, Ff, Qf, Hf, Rf = P.reshape(9), F.reshape(9), Q.reshape(9), H.reshape(6), R.reshape(4)
-        for k in range(n):
-            kalman_step_flat(x, Pf, Ff, Qf, Hf, Rf, angle[k, a], rate[k, a])
+        x[a, 0] = angle[0, a]
+    P = P0.copy().reshape(9)
+    K = np.empty(6)
+    Ff, Qf, Hf, Rf = F.reshape(9), Q.reshape(9), H.reshape(6), R.reshape(4)
+    steady = 0
+    for k in range(n):
+        if steady < STEADY_STEPS:
+            steady = steady + 1 if kalman_covariance_flat(P, Ff, Qf, Hf, Rf, K) <= STEADY_TOL else 0
+        for a in range(3):
+            kalman_state_flat(x[a], K, Ff, Hf, angle[k, a], rate[k, a])
             for j in range(3):
-                x_out[k, a, j] = x[j]
-                var_out[k, a, j] = P[j, j]
+                x_out[k, a, j] = x[a, j]
+                var_out[k, a, j] = P[4 * j]
 
 
 @nb.njit(cache=True, inline="always")

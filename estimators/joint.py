@@ -23,8 +23,8 @@ import numba as nb
 import numpy as np
 
 import workbench._numba_cache  # noqa: F401  (before any @njit: cross-file stale-cache safety)
-from estimators.axis import (complementary_gain, complementary_step, design_kalman,
-                             kalman_step_flat)
+from estimators.axis import (STEADY_STEPS, STEADY_TOL, complementary_gain, complementary_step,
+                             design_kalman, kalman_covariance_flat, kalman_state_flat)
 from workbench import AXES
 from workbench import bus as B
 from workbench.errors import WorkbenchError
@@ -47,10 +47,12 @@ F_KF = F_DH + DH_SIZE  # F(9) Q(9) H(6) R(4)
 F_DT = F_KF + 28
 F_A, F_BG = F_DT + 1, F_DT + 2  # complementary: blend, bias gain
 N_F = F_DT + 3
-# state: x (3 axes × 3), P (3 × 9), initialised flag, scratch (inputs, base rate, kinematics)
+# state: x (3 axes × 3), the shared covariance P (9), initialised flag, scratch (inputs, base
+# rate, kinematics), the shared gain K (6) and the count of converged covariance steps
 S_X, S_P, S_INIT = 0, 9, 36
 S_ZA, S_ZR, S_BASE, S_WORK = 37, 40, 43, 46
-N_S = 64
+S_K, S_STEADY = 64, 70
+N_S = 71
 
 
 class _Inputs(Section):
@@ -93,17 +95,25 @@ def _inputs(f, i, s, bus):
 
 @nb.njit(B.STEP_SIGNATURE, cache=True)
 def kalman_component(f, i, s, bus, k):
-    """Runner step of ``kalman``: three independent filters, filterpy's recursion."""
+    """Runner step of ``kalman``: three independent filters, filterpy's recursion.
+
+    The axes share one design, so one covariance / gain sequence serves all three; it is frozen at
+    the steady-state gain once the Riccati recursion has converged to round-off
+    (:data:`estimators.axis.STEADY_TOL`), after which a step is the state update alone.
+    """
     z_angle, z_rate = _inputs(f, i, s, bus)
     F, Q = f[F_KF:F_KF + 9], f[F_KF + 9:F_KF + 18]  # flat views: no copies per step
     H, R = f[F_KF + 18:F_KF + 24], f[F_KF + 24:F_KF + 28]
+    P, K = s[S_P:S_P + 9], s[S_K:S_K + 6]
+    if s[S_STEADY] < STEADY_STEPS:
+        converged = kalman_covariance_flat(P, F, Q, H, R, K) <= STEADY_TOL
+        s[S_STEADY] = s[S_STEADY] + 1.0 if converged else 0.0
     out = i[I_OUT]
     for a in range(3):
         x = s[S_X + 3 * a:S_X + 3 * a + 3]
-        P = s[S_P + 9 * a:S_P + 9 * a + 9]
         if s[S_INIT] == 0.0:
             x[0], x[1], x[2] = z_angle[a], z_rate[a], 0.0
-        kalman_step_flat(x, P, F, Q, H, R, z_angle[a], z_rate[a])
+        kalman_state_flat(x, K, F, H, z_angle[a], z_rate[a])
         bus[out + a], bus[out + 3 + a], bus[out + 6 + a] = x[0], x[1], x[2]
         bus[out + 9 + a] = P[0]
     s[S_INIT] = 1.0
@@ -160,8 +170,7 @@ def build_kalman(cfg: KalmanConfig, ctx) -> Built:
                       rad(1.0) ** 2 * cfg.accel_psd_deg2_s3, rad(cfg.bias_walk_deg_s_sqrt_s))
     f[F_KF:F_KF + 28] = np.concatenate([d.F.ravel(), d.Q.ravel(), d.H.ravel(), d.R.ravel()])
     s = np.zeros(N_S)
-    for a in range(3):
-        s[S_P + 9 * a:S_P + 9 * a + 9] = d.P0.ravel()
+    s[S_P:S_P + 9] = d.P0.ravel()
     return Built("kalman", kalman_component, f, i, s, every, [ctx.layout.get("estimator")],
                  truth=TRUTH)
 

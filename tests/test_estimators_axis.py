@@ -95,3 +95,41 @@ def test_complementary_bias_integrator_removes_a_constant_gyro_bias():
     complementary_run(A, W, complementary_gain(0.5, DT), DT, 0.5, out)
     assert out[-1, 0, 2] == pytest.approx(bias, rel=1e-3)
     assert abs(out[-1, 0, 0]) < 1e-6
+
+
+def test_frozen_gain_is_the_steady_state_gain_of_the_riccati_equation():
+    """The covariance recursion freezes only once converged: the gain it freezes at is the
+    steady-state Kalman gain from scipy's discrete algebraic Riccati solver, and filtering a
+    long record (freeze included) still equals filterpy's time-varying filter."""
+    from scipy.linalg import solve_discrete_are
+
+    from estimators.axis import STEADY_STEPS, STEADY_TOL, kalman_covariance_flat
+
+    d = design_kalman(1e-3, np.radians(0.003), np.radians(0.05), np.radians(1.0) ** 2 * 2000,
+                      np.radians(0.002))
+    P, K = d.P0.ravel().copy(), np.empty(6)
+    flat = [m.ravel().copy() for m in (d.F, d.Q, d.H, d.R)]
+    steady, k = 0, 0
+    while steady < STEADY_STEPS:
+        steady = steady + 1 if kalman_covariance_flat(P, *flat, K) <= STEADY_TOL else 0
+        k += 1
+    Pp = solve_discrete_are(d.F.T, d.H.T, d.Q, d.R)  # predicted covariance at steady state
+    K_ref = Pp @ d.H.T @ np.linalg.inv(d.H @ Pp @ d.H.T + d.R)
+    np.testing.assert_allclose(K.reshape(3, 2), K_ref, rtol=1e-7)
+    assert 1000 < k < 60000  # it did run the recursion until converged, and did converge
+
+    n = k + 3000  # past the freeze
+    rng = np.random.default_rng(3)
+    t = np.arange(n) * 1e-3
+    angle = 0.2 * np.sin(2 * np.pi * 0.3 * t) + rng.normal(0, np.radians(0.003), n)
+    rate = 0.2 * 2 * np.pi * 0.3 * np.cos(2 * np.pi * 0.3 * t) + rng.normal(0, 1e-3, n)
+    xs, vs = np.empty((n, 3, 3)), np.empty((n, 3, 3))
+    kalman_run(d.F, d.Q, d.H, d.R, d.P0, np.stack([angle] * 3, 1), np.stack([rate] * 3, 1), xs, vs)
+    kf = reference_filter(d, x0=[angle[0], 0.0, 0.0])
+    worst = 0.0
+    for j in range(n):
+        kf.predict()
+        kf.update(np.array([[angle[j]], [rate[j]]]))
+        if j % 7 == 0 or j > n - 10:
+            worst = max(worst, np.max(np.abs(xs[j, 2] - kf.x[:, 0])))
+    assert worst < 1e-9

@@ -5,7 +5,14 @@ multibody reference, and the tools around them. Heavy libraries are imported laz
 command line answers quickly.
 """
 
+import os as _os
 from importlib.metadata import PackageNotFoundError, version as _version
+
+# The workbench's matrices are tiny (3×3 … 6×6): BLAS threads only spin (OpenBLAS busy-waits after
+# every call) and steal the core a parallel sweep's other worker needs. Set before numpy loads;
+# an explicit setting in the environment wins.
+for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    _os.environ.setdefault(_var, "1")
 
 try:
     __version__ = _version("satcom-workbench")

@@ -83,10 +83,13 @@ def acquisition_time(t, error_rad, threshold_deg: float = POINTING_LIMIT_DEG,
     if t.size == 0:
         return None
     tol = 1e-9
-    # Bad samples in [j, end_j) from a cumulative count: O(n), no loop over start candidates.
-    bad = np.concatenate([[0], np.cumsum(~ok)])
-    end = np.searchsorted(t, t + hold_s + tol, side="right")
-    good = ok & (bad[end] - bad[np.arange(t.size)] == 0) & (t + hold_s <= t[-1] + tol)
+    # The window from sample j is clean when the first bad sample at or after j comes later than
+    # t_j + hold_s: O(n) with a reversed running minimum, no loop over start candidates.
+    n = t.size
+    idx = np.where(ok, n, np.arange(n))
+    next_bad = np.minimum.accumulate(idx[::-1])[::-1]
+    t_bad = np.append(t, np.inf)[next_bad]
+    good = ok & (t_bad > t + hold_s + tol) & (t + hold_s <= t[-1] + tol)
     first = np.flatnonzero(good)
     return float(t[first[0]]) if first.size else None
 

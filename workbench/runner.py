@@ -76,6 +76,41 @@ class Built:
 
 EMPTY = Built("none")
 
+
+class _StepAddress(nb.core.types.WrapperAddressProtocol):
+    """A compiled step passed to the loop by its machine address.
+
+    Handing the loop a dispatcher makes numba look its compiled wrapper up on every call (about
+    40 µs per function argument); this resolves it once per process.
+    """
+
+    def __init__(self, dispatcher):
+        from numba.experimental.function_type import _get_wrapper_address
+
+        self.dispatcher = dispatcher  # keeps the code alive
+        self.address = _get_wrapper_address(dispatcher, B.STEP_SIGNATURE)
+
+    def __wrapper_address__(self):
+        return self.address
+
+    def signature(self):
+        return B.STEP_SIGNATURE
+
+
+_RESOLVED: dict = {}
+
+
+def _resolved(step):
+    """The loop argument for a component's step function (:class:`_StepAddress`, cached)."""
+    key = id(step)
+    hit = _RESOLVED.get(key)
+    if hit is None or hit.dispatcher is not step:
+        try:
+            hit = _RESOLVED[key] = _StepAddress(step)
+        except Exception:  # not a compiled dispatcher of the step type: let numba type it
+            return step
+    return hit
+
 MAX_SENSORS = 4
 """Sensor slots of the loop (e.g. dish IMU, base gyro, encoders, heading aid)."""
 
@@ -117,6 +152,12 @@ def _score_pointing(bus, dh, pointing, R, Rv, have_R):
                                        w0 * l0 + w1 * l1 + w2 * l2)
 
 
+@nb.njit(cache=True, inline="always")
+def _due(k0, every):
+    """The first step ``k ≥ k0`` with ``k % every == 0``."""
+    return (k0 + every - 1) // every * every
+
+
 _F1, _F2, _I1 = nb.types.float64[::1], nb.types.float64[:, ::1], nb.types.int64[::1]
 _SLOT = (B.STEP_FUNCTION, _F1, _I1, _F1, nb.types.int64)
 _CHUNK_SIGNATURE = nb.types.int64(
@@ -144,6 +185,12 @@ def run_chunk(k0, n, dt, law, pp, x, coupling, dh, exo,
     rot, rot2 = np.empty(9), np.empty(9)
     nring = ring.shape[0]
     row = 0
+    # The next step each slot is due at (k % every == 0): one comparison per slot and step, where a
+    # modulo would cost an integer division (tens of cycles) per slot and step.
+    n0, n1, n2, n3 = _due(k0, s0_every), _due(k0, s1_every), _due(k0, s2_every), _due(k0, s3_every)
+    ne, nt, nc, nr = _due(k0, est_every), _due(k0, trk_every), _due(k0, ctrl_every), \
+        _due(k0, rec_every)
+    slot = k0 % nring  # the ring entry written at step k; the one read is `latency` behind
     for i in range(n):
         k = k0 + i
         bus[B.TIME] = k * dt
@@ -154,24 +201,35 @@ def run_chunk(k0, n, dt, law, pp, x, coupling, dh, exo,
             bus[B.VEH_OMEGA + a] = exo[i, 3 + a]
             bus[B.VEH_ALPHA + a] = exo[i, 6 + a]
             bus[B.VEH_ACCEL + a] = exo[i, 12 + a]
-        if k % s0_every == 0:
+        if k == n0:
             s0_step(s0_f, s0_i, s0_s, bus, k)
-        if k % s1_every == 0:
+            n0 += s0_every
+        if k == n1:
             s1_step(s1_f, s1_i, s1_s, bus, k)
-        if k % s2_every == 0:
+            n1 += s1_every
+        if k == n2:
             s2_step(s2_f, s2_i, s2_s, bus, k)
-        if k % s3_every == 0:
+            n2 += s2_every
+        if k == n3:
             s3_step(s3_f, s3_i, s3_s, bus, k)
-        if k % est_every == 0:
+            n3 += s3_every
+        if k == ne:
             est_step(est_f, est_i, est_s, bus, k)
-        if k % trk_every == 0:
+            ne += est_every
+        if k == nt:
             trk_step(trk_f, trk_i, trk_s, bus, k)
-        if k % ctrl_every == 0:
+            nt += trk_every
+        if k == nc:
             ctrl_step(ctrl_f, ctrl_i, ctrl_s, bus, k)
-        slot = k % nring
+            nc += ctrl_every
         for a in range(3):
             ring[slot, a] = bus[B.TAU_CMD + a]
-        delayed = (k - latency) % nring
+        delayed = slot - latency
+        if delayed < 0:
+            delayed += nring
+        slot += 1
+        if slot == nring:
+            slot = 0
         if coupling:
             joint_axes(dh, x, axes, rot)
         for a in range(3):
@@ -186,7 +244,8 @@ def run_chunk(k0, n, dt, law, pp, x, coupling, dh, exo,
             u = net_torque(u_raw, tmax, J, alpha)
             x[a], x[3 + a] = step_axis(law, x[a], x[3 + a], u, J, pp[a, 1], pp[a, 2], pp[a, 3],
                                        pp[a, 4], dt)
-        if k % rec_every == 0:
+        if k == nr:
+            nr += rec_every
             _score_pointing(bus, dh, pointing, rot, rot2, coupling)
             for j in range(bus.shape[0]):
                 rec[row, j] = bus[j]
@@ -395,7 +454,7 @@ def simulate(scenario, log_path=None, *, keep: bool = True, overwrite: bool = Fa
             for c in components:
                 if c.prepare is not None:
                     c.prepare(k0, n)
-            slots = [a for c in components for a in (c.step, c.f, c.i, c.s, c.every)]
+            slots = [a for c in components for a in (_resolved(c.step), c.f, c.i, c.s, c.every)]
             rows = run_chunk(k0, n, dt, plant.law, plant.params, x, plant.coupling,
                              plant.dh_array, exo, *slots, ring, ctrl.latency, bus, rec_every, rec,
                              pointing)
@@ -447,8 +506,8 @@ def estimate_errors(rows, components, layout, truth_rows=None) -> dict:
             cols = [j for j, c in enumerate(slot.columns) if c.startswith(prefix + "_")]
             est = rows[:, [slot.offset + j for j in cols]]
             err = est - truth_rows[:, layout.get(truth_name).slice]
-            if truth_name == "q":  # angles: the shorter way round
-                err = (err + np.pi) % (2 * np.pi) - np.pi
+            if truth_name == "q":  # angles: the shorter way round, into [−π, π)
+                err -= 2 * np.pi * np.floor((err + np.pi) / (2 * np.pi))  # (a floor, not a slow %)
             out[f"{slot.name}.{prefix}"] = err
     return out
 

@@ -334,35 +334,73 @@ class WaveMotion(_ReadOnly, VehicleMotion):
         if t.size and t.max() > self.horizon:
             raise WorkbenchError(f"land vehicle: t = {t.max():g} s is beyond horizon_s = "
                                  f"{self.horizon:g} s (turns are drawn up to it; raise it)")
-        k = np.searchsorted(self.t_start, t, side="right") - 1  # last turn started, -1 if none
-        kk = np.maximum(k, 0)
-        tau = np.where(k >= 0, t - self.t_start[kk], 0.0)
-        D, R, psi0 = self.duration[kk], self.peak[kk], self.yaw_before[kk]
-        inside = (k >= 0) & (tau < D)
-        x = 2 * np.pi * tau / D
-        # Raised-cosine yaw-rate pulse: rate and acceleration vanish at both ends of the turn.
-        psi_in = psi0 + 0.5 * R * (tau - D / (2 * np.pi) * np.sin(x))
-        psi = np.where(k < 0, self.yaw0, np.where(inside, psi_in, self.yaw_before[kk + 1]))
-        psi_rate = np.where(inside, 0.5 * R * (1 - np.cos(x)), 0.0)
-        psi_acc = np.where(inside, R * np.pi / D * np.sin(x), 0.0)
+        out = np.empty((6, t.size, 3))
+        w = self.waves
+        _wave_evaluate(t, self.yaw0, self.speed, self.t_start, self.duration, self.peak,
+                       self.yaw_before, self.p_start, self.p_end, w.amp, w.omega, w.phase,
+                       w.channel.astype(np.int64), _GL_X, _GL_W, out)
+        return out[0], out[1], out[2], out[3], out[4], out[5]
 
-        v = self.speed
-        u = np.stack([np.cos(psi), np.sin(psi)], axis=-1)
-        # Straight legs: from the origin at t = 0 before the first turn, else from the last turn's end.
-        leg_from = np.where((k < 0)[:, None], 0.0, self.p_end[kk])
-        t_from = np.where(k < 0, 0.0, self.t_start[kk] + D)
-        xy = leg_from + v * (t - t_from)[:, None] * u
-        i = np.flatnonzero(inside)  # quadrature only where it is needed (per sample: chunk-proof)
-        xy[i] = self.p_start[kk[i]] + v * _turn_path(tau[i], D[i], R[i], psi0[i])
-        # Constant speed: the only horizontal acceleration is centripetal, v·ψ̇ across the track.
-        a_xy = v * psi_rate[:, None] * np.stack([-u[:, 1], u[:, 0]], axis=-1)
 
-        w = self.waves(t)
-        w[:, :, 2] += (psi, psi_rate, psi_acc)
-        trans = np.zeros((3, t.size, 3))
-        trans[:, :, 2] = w[:, :, 3]
-        trans[0, :, :2], trans[1, :, :2], trans[2, :, :2] = xy, v * u, a_xy
-        return w[0, :, :3], w[1, :, :3], w[2, :, :3], trans[0], trans[1], trans[2]
+@nb.njit(cache=True)
+def _wave_evaluate(t, yaw0, v, t_start, duration, peak, yaw_before, p_start, p_end, amp, omega,
+                   phase, channel, gl_x, gl_w, out):
+    """:meth:`WaveMotion._evaluate` sample by sample: ``out`` (6, n, 3) = rpy, rpy rate, rpy
+    acceleration, position, velocity, acceleration (world).
+
+    Per sample and in a fixed order, so chunked and one-shot sampling round the same way.
+    """
+    two_pi = 2.0 * math.pi
+    w = np.zeros((3, 4))
+    for n in range(t.size):
+        tn = t[n]
+        k = np.searchsorted(t_start, tn, side="right") - 1  # last turn started, -1 if none
+        inside = False
+        psi, psi_rate, psi_acc = yaw0, 0.0, 0.0
+        lx, ly, t_from = 0.0, 0.0, 0.0  # straight legs: from the origin before the first turn
+        tau, D, R = 0.0, 1.0, 0.0
+        if k >= 0:
+            tau, D, R = tn - t_start[k], duration[k], peak[k]
+            inside = tau < D
+            if inside:  # raised-cosine yaw-rate pulse: rate and acceleration vanish at both ends
+                x = two_pi * tau / D
+                psi = yaw_before[k] + 0.5 * R * (tau - D / two_pi * math.sin(x))
+                psi_rate = 0.5 * R * (1.0 - math.cos(x))
+                psi_acc = R * math.pi / D * math.sin(x)
+            else:
+                psi = yaw_before[k + 1]
+            lx, ly, t_from = p_end[k, 0], p_end[k, 1], t_start[k] + D
+        ux, uy = math.cos(psi), math.sin(psi)
+        if inside:  # ∫₀^τ (cos ψ, sin ψ) ds by Gauss-Legendre (the integrand is entire)
+            cx, cy = 0.0, 0.0
+            for j in range(gl_x.size):
+                sj = 0.5 * tau * (1.0 + gl_x[j])
+                pj = yaw_before[k] + 0.5 * R * (sj - D / two_pi * math.sin(two_pi * sj / D))
+                cx += gl_w[j] * math.cos(pj)
+                cy += gl_w[j] * math.sin(pj)
+            out[3, n, 0] = p_start[k, 0] + v * (0.5 * tau * cx)
+            out[3, n, 1] = p_start[k, 1] + v * (0.5 * tau * cy)
+        else:
+            out[3, n, 0] = lx + v * (tn - t_from) * ux
+            out[3, n, 1] = ly + v * (tn - t_from) * uy
+        out[4, n, 0], out[4, n, 1] = v * ux, v * uy
+        # constant speed: the only horizontal acceleration is centripetal, v·ψ̇ across the track
+        out[5, n, 0], out[5, n, 1] = -v * psi_rate * uy, v * psi_rate * ux
+        w[:, :] = 0.0
+        for j in range(amp.size):
+            arg = omega[j] * tn + phase[j]
+            sn, cs = math.sin(arg), math.cos(arg)
+            ch = channel[j]
+            w[0, ch] += amp[j] * sn
+            w[1, ch] += amp[j] * omega[j] * cs
+            w[2, ch] -= amp[j] * omega[j] * omega[j] * sn
+        w[0, 2] += psi
+        w[1, 2] += psi_rate
+        w[2, 2] += psi_acc
+        for d in range(3):
+            for c in range(3):
+                out[d, n, c] = w[d, c]
+            out[3 + d, n, 2] = w[d, 3]
 
 
 def _wave_motion(waves, heading_deg, speed, t_start=(np.inf,), duration=(1.0,), peak=(0.0,),
