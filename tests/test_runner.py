@@ -155,3 +155,24 @@ def test_recorded_torque_input_is_held_between_samples(tmp_path):
     expect = np.where((t < 0.25)[:, None], [1.0, 0.0, -1.0],
                       np.where((t < 0.5)[:, None], [2.0, 0.5, 0.0], 0.0))
     np.testing.assert_array_equal(r.tau, expect)
+
+
+def test_simulate_many_equals_separate_runs_bit_for_bit():
+    """The batch kernel of sweeps shares the vehicle motion and sensor noise of points with the
+    same realisation; every point's KPIs still equal a separate run of that scenario exactly, and
+    a point with another seed gets its own realisation."""
+    from pathlib import Path
+
+    from workbench.runner import simulate_many
+
+    path = Path(__file__).resolve().parents[1] / "scenarios" / "ship_tracking.toml"
+    sets = [[], ["controller.design.position_crossover_hz=5"],
+            ["controller.design.rate_crossover_hz=25"], ["seed=9"],
+            ["estimator.type=complementary"]]
+    scenarios = [load_scenario(path, ["duration_s=3"] + s) for s in sets]
+    batch = simulate_many(scenarios)
+    alone = [simulate(sc, keep=False).kpis for sc in scenarios]
+    assert batch == alone
+    # the points really differ (the gains matter), and the seed changes the realisation
+    rms = [k["pointing_error_rms_all_deg"] for k in batch]
+    assert len(set(rms)) == len(rms)

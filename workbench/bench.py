@@ -13,6 +13,7 @@ JSON (``--json FILE``)::
 from __future__ import annotations
 
 import json
+import math
 import os
 import platform
 import subprocess
@@ -22,14 +23,22 @@ import time
 from dataclasses import asdict, dataclass
 from typing import Callable
 
+import numba
 import numpy as np
 
+import workbench._numba_cache  # noqa: F401  (before any @njit: cross-file stale-cache safety)
 from workbench.errors import WorkbenchError
 
 
 @dataclass
 class Result:
-    """One benchmark figure. ``ratio`` is this entry's speed-up over ``baseline``."""
+    """One benchmark figure. ``ratio`` is this entry's speed-up over ``baseline``.
+
+    ``normalised`` is the figure in units of this machine's speed, so that figures from different
+    machines compare (``workbench bench --compare``): a rate or speed-up times the seconds of the
+    fixed calibration workload measured in the same run (:func:`calibrate`), a time divided by
+    them.
+    """
 
     name: str
     value: float
@@ -38,6 +47,7 @@ class Result:
     ratio: float | None = None
     target: str | None = None
     met: bool | None = None
+    normalised: float | None = None
 
 
 @dataclass
@@ -375,6 +385,69 @@ def machine_info() -> dict:
     return info
 
 
+# --------------------------------------------------------------------------------------------
+# Machine normalisation: a fixed workload timed in the same run.
+
+LOWER_IS_BETTER = {"s"}
+"""Units of figures where smaller is faster; every other speed unit is a rate or a speed-up."""
+NOT_SPEED = {"MB/min", "MB"}
+"""Units that are not speeds (sizes): reported, never normalised or compared."""
+
+
+@numba.njit(cache=True)
+def _calibration_kernel(n):
+    """Scalar floating point, transcendental calls and data-dependent branches: the mix of the
+    compiled loops benchmarked here (RK4 steps, kinematics, filters), without memory traffic."""
+    q, v, acc = 0.0, 0.0, 0.0
+    for k in range(n):
+        u = 11.0 * math.sin(1e-3 * k)
+        s = 1.0 if v > 0.0 else (-1.0 if v < 0.0 else 0.0)
+        a = (u - 0.2 * v - 10.0 * s) / 3.0
+        v += 1e-3 * a
+        q += 1e-3 * v
+        acc += math.cos(q) * 1e-6
+    return q + acc
+
+
+def _python_calibration(n):
+    q = v = 0.0
+    for k in range(n):
+        u = 11.0 * ((k % 628) / 100.0 - 3.14)
+        s = (v > 0) - (v < 0)
+        v += 1e-3 * (u - 0.2 * v - 10.0 * s) / 3.0
+        q += 1e-3 * v
+    return q
+
+
+def calibrate(repeats: int = 7) -> dict:
+    """Seconds of the fixed calibration workloads on this machine, now (best of ``repeats``).
+
+    ``compiled``: 2·10⁶ iterations of a numba loop; ``python``: 2·10⁵ iterations of the same kind
+    of loop in the interpreter. The best of several repeats is the machine's speed with the least
+    interference from other processes.
+    """
+    _calibration_kernel(10)
+    compiled = min(_timed(lambda: _calibration_kernel(2_000_000)) for _ in range(repeats))
+    python = min(_timed(lambda: _python_calibration(200_000)) for _ in range(max(3, repeats // 2)))
+    return {"compiled_s": compiled, "python_s": python}
+
+
+def _timed(fn) -> float:
+    t0 = time.perf_counter()
+    fn()
+    return time.perf_counter() - t0
+
+
+def normalise(result: Result, calibration: dict) -> None:
+    """Fill ``result.normalised`` (see :class:`Result`); Python-loop baselines use the Python
+    calibration, everything else the compiled one."""
+    if result.unit in NOT_SPEED:
+        return
+    python = result.name.startswith(("python_", "filterpy_")) or "_python_" in result.name
+    c = calibration["python_s" if python else "compiled_s"]
+    result.normalised = result.value / c if result.unit in LOWER_IS_BETTER else result.value * c
+
+
 def run(only=None, quick=False) -> dict:
     """Run the selected entries (all by default) and return the JSON-ready report."""
     names = list(_ENTRIES) if not only else list(only)
@@ -383,10 +456,54 @@ def run(only=None, quick=False) -> dict:
         raise WorkbenchError(f"--only: unknown benchmark {unknown[0]!r} "
                              f"(known: {', '.join(_ENTRIES)})")
     ctx = Context(repeats=5 if quick else 15, quick=quick)
+    before = calibrate()
     results = []
     for name in names:
         results.extend(_ENTRIES[name].fn(ctx))
-    return {"machine": machine_info(), "results": [asdict(r) for r in results]}
+    after = calibrate()
+    # The faster of the two measurements of each workload: the least disturbed one.
+    calibration = {k: min(before[k], after[k]) for k in before}
+    calibration["spread"] = {k: max(before[k], after[k]) / min(before[k], after[k]) - 1.0
+                             for k in before}
+    for r in results:
+        normalise(r, calibration)
+    return {"machine": machine_info(), "calibration": calibration,
+            "results": [asdict(r) for r in results]}
+
+
+def compare(report: dict, old: dict, max_regression_pct: float) -> tuple[list[dict], bool]:
+    """Normalised figures of ``report`` against ``old``: rows and whether any regressed.
+
+    A figure regresses when its normalised speed is worse than the old one by more than
+    ``max_regression_pct`` percent; figures missing from either report are listed, not judged.
+    """
+    before = {r["name"]: r for r in old.get("results", [])}
+    rows, failed = [], False
+    for r in report["results"]:
+        o = before.get(r["name"])
+        if r.get("normalised") is None or o is None or o.get("normalised") in (None, 0):
+            continue
+        lower = r["unit"] in LOWER_IS_BETTER
+        speed = o["normalised"] / r["normalised"] if lower else r["normalised"] / o["normalised"]
+        change = (speed - 1.0) * 100.0  # + faster, − slower
+        bad = change < -max_regression_pct
+        failed |= bad
+        rows.append({"name": r["name"], "old": o["value"], "new": r["value"], "unit": r["unit"],
+                     "change_pct": change, "regressed": bad})
+    return rows, failed
+
+
+def format_compare(rows: list[dict], max_regression_pct: float) -> str:
+    """The table printed by ``workbench bench --compare``."""
+    lines = [f"{'benchmark':<48}{'old':>22}{'new':>22}{'normalised':>12}  verdict"]
+    for r in rows:
+        verdict = f"REGRESSED (> {max_regression_pct:g} % slower)" if r["regressed"] else "ok"
+        lines.append(f"{r['name']:<48}{_fmt(r['old'], r['unit']):>22}"
+                     f"{_fmt(r['new'], r['unit']):>22}{r['change_pct']:>+11.1f}%  {verdict}")
+    n_bad = sum(r["regressed"] for r in rows)
+    lines.append(f"compare: {len(rows) - n_bad} ok, {n_bad} regressed "
+                 f"(machine-normalised figures; + is faster)")
+    return "\n".join(lines)
 
 
 def _fmt(value: float, unit: str) -> str:
@@ -413,15 +530,44 @@ def format_table(report: dict) -> str:
     m = report["machine"]
     rows.append(f"\nmachine: {m.get('cpu_model', m['processor'])}, {m['cpu_count']} cores, "
                 f"load {m.get('load_average_1min', float('nan')):.2f}, python {m['python']}")
+    c = report.get("calibration")
+    if c:
+        rows.append(f"calibration: compiled {c['compiled_s'] * 1e3:.2f} ms, python "
+                    f"{c['python_s'] * 1e3:.2f} ms (start/end spread "
+                    f"{100 * c['spread']['compiled_s']:.0f} % / {100 * c['spread']['python_s']:.0f} %)")
     return "\n".join(rows)
 
 
-def main(only=None, json_path=None, quick=False) -> int:
-    """CLI body of ``workbench bench``."""
+def read_report(path) -> dict:
+    """A ``workbench bench --json`` file (one-line error if it is not one)."""
+    try:
+        with open(path) as fh:
+            data = json.load(fh)
+    except FileNotFoundError:
+        raise WorkbenchError(f"{path}: no such file") from None
+    except (OSError, ValueError) as exc:
+        raise WorkbenchError(f"{path}: not a bench JSON report ({exc})") from None
+    if not isinstance(data, dict) or not isinstance(data.get("results"), list):
+        raise WorkbenchError(f"{path}: not a bench JSON report (no 'results' list)")
+    if not any(isinstance(r, dict) and r.get("normalised") is not None for r in data["results"]):
+        raise WorkbenchError(f"{path}: has no machine-normalised figures (written by an older "
+                             f"workbench bench; run it again)")
+    return data
+
+
+def main(only=None, json_path=None, quick=False, compare_path=None,
+         max_regression_pct: float = 25.0) -> int:
+    """CLI body of ``workbench bench``; exit 1 when ``--compare`` finds a regression."""
+    old = read_report(compare_path) if compare_path else None  # fail before the long run
     report = run(only=only, quick=quick)
     print(format_table(report))
     if json_path:
         with open(json_path, "w") as fh:
             json.dump(report, fh, indent=2)
         print(f"wrote {json_path}")
+    if old is not None:
+        rows, failed = compare(report, old, max_regression_pct)
+        print()
+        print(format_compare(rows, max_regression_pct))
+        return 1 if failed else 0
     return 0

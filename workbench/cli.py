@@ -41,7 +41,8 @@ def _cmd_validate(args):
 def _cmd_bench(args):
     from workbench.bench import main
 
-    return main(only=args.only, json_path=args.json, quick=args.quick)
+    return main(only=args.only, json_path=args.json, quick=args.quick, compare_path=args.compare,
+                max_regression_pct=args.max_regression)
 
 
 def _scenario_from_args(args):
@@ -301,6 +302,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--only", nargs="+", metavar="NAME", help="run only these entries")
     p.add_argument("--json", metavar="FILE", help="also write the results as JSON to FILE")
     p.add_argument("--quick", action="store_true", help="fewer repetitions (for smoke tests)")
+    p.add_argument("--compare", metavar="OLD.json",
+                   help="fail (exit 1) when a machine-normalised figure is slower than in OLD.json")
+    p.add_argument("--max-regression", type=_positive_float, default=25.0, metavar="PCT",
+                   help="allowed slow-down per figure for --compare, percent (default 25)")
     p.set_defaults(func=_cmd_bench)
     return parser
 

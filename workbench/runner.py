@@ -398,47 +398,61 @@ def simulate(scenario, log_path=None, *, keep: bool = True, overwrite: bool = Fa
     overwrite : bool
         Replace an existing log file.
     """
-    from workbench import kinematics as kin
+    return _run_batch([scenario], [log_path], keep=keep, overwrite=overwrite)[0]
+
+
+def simulate_many(scenarios) -> list[dict]:
+    """The KPIs of several scenarios (no logs), in order: the batch kernel of sweeps.
+
+    Scenarios that differ only in what the signal flow does with its inputs — controller,
+    estimator, tracking, antenna (plant) parameters — but share the seed, duration, rates,
+    vehicle, sensors, site and open-loop input see the same disturbance and noise realisation: it is
+    sampled once per chunk and shared, and the points advance chunk by chunk side by side. Each
+    result equals :func:`simulate` of that scenario alone, bit for bit.
+    """
+    groups: dict[str, list[int]] = {}
+    for n, sc in enumerate(scenarios):
+        groups.setdefault(_shared_key(sc), []).append(n)
+    out: list = [None] * len(scenarios)
+    for members in groups.values():
+        results = _run_batch([scenarios[n] for n in members], [None] * len(members), keep=False)
+        for n, r in zip(members, results):
+            out[n] = r.kpis
+    return out
+
+
+_SHARED_SECTIONS = ("seed", "duration_s", "rates", "vehicle", "sensors", "site", "input")
+"""What fixes a run's disturbance and noise realisation (see :func:`simulate_many`)."""
+
+
+def _shared_key(scenario) -> str:
+    import json
+
+    data = scenario.resolved()
+    return json.dumps({k: data.get(k) for k in _SHARED_SECTIONS}, sort_keys=True, default=str) \
+        + str(scenario.base_dir)
+
+
+def _run_batch(scenarios, log_paths, *, keep: bool, overwrite: bool = False) -> list[Result]:
+    """Run scenarios sharing one disturbance and noise realisation (:func:`simulate_many`), chunk by
+    chunk side by side: the first run samples the vehicle and draws the sensor noise, the others
+    copy it."""
     from workbench import vehicle as veh
-    from workbench.compliance import MuteLogic
-    from workbench.kpi import run_kpis
 
     wall0 = time.perf_counter()
-    cfg = scenario.config
+    lead = scenarios[0]
+    cfg = lead.config
     plant_hz = cfg.rates.plant_hz
     dt = 1.0 / plant_hz
     steps = int(round(cfg.duration_s * plant_hz))
-    plant, layout, ctx, components = build_components(scenario)
-    ctrl = components[-1]
-    motion = veh.build(cfg.vehicle, ctx.rng("vehicle"), base_dir=scenario.base_dir)
-    table = read_torque_table(Path(scenario.base_dir) / cfg.input.file) \
+    motion = veh.build(cfg.vehicle, rng_for(cfg.seed, "vehicle"), base_dir=lead.base_dir)
+    table = read_torque_table(Path(lead.base_dir) / cfg.input.file) \
         if cfg.input.kind == "recorded" else None
-    log_hz = cfg.log.rate_hz or min(plant_hz, 1000.0)
-    rec_every = every_from_rate(log_hz, plant_hz, "log.rate_hz")
-    frames_every = max(1, every_from_rate(min(cfg.log.frames_rate_hz, log_hz), plant_hz,
-                                          "log.frames_rate_hz") // rec_every)
-    los = line_of_sight(cfg)
-    pointing = np.concatenate([los, plant.boresight])
-
-    q0 = plant.q0
-    if cfg.antenna.start_on_target:
-        q0 = kin.ikine(los, motion.sample(np.zeros(1)).rpy[0], plant.dh,
-                       keyhole_elevation=np.radians(cfg.antenna.keyhole_elevation_deg))
-    x = np.concatenate([q0, np.zeros(3)])
-    bus = np.zeros(layout.size)
-    ring = np.zeros((ctrl.latency + 1, 3))
-    chunk = max(rec_every, int(CHUNK_SECONDS * plant_hz) // rec_every * rec_every)
-    rec = np.empty((chunk // rec_every + 1, layout.size))
-    recorder = None
-    if log_path is not None:
-        from workbench.log import Recorder
-        from workbench.log.runlog import run_metadata, write_part
-
-        recorder = Recorder(log_path, run_metadata(scenario), overwrite=overwrite)
-        recorder.write_static_geometry(plant.dh)
-    parts, errors, taus, times, txs, est_errors = [], [], [], [], [], {}
-    mute = MuteLogic(**cfg.compliance.model_dump())
+    runs = []
     try:
+        for sc, log in zip(scenarios, log_paths):
+            runs.append(_Run(sc, motion, log, keep=keep, overwrite=overwrite))
+        chunk = runs[0].chunk
         for k0 in range(0, steps, chunk):
             n = min(chunk, steps - k0)
             t = (k0 + np.arange(n + 1)) * dt  # one more sample: the end of the last step
@@ -451,43 +465,108 @@ def simulate(scenario, log_path=None, *, keep: bool = True, overwrite: bool = Fa
             # (ω(t_k+1) − ω(t_k))/dt, keeps the coupling second-order accurate (α(t_k) would lag
             # half a step and bias the axis drift by O(dt)).
             exo[:, 15:18] = np.diff(vs.omega_body, axis=0) / dt
-            for c in components:
-                if c.prepare is not None:
-                    c.prepare(k0, n)
-            slots = [a for c in components for a in (_resolved(c.step), c.f, c.i, c.s, c.every)]
-            rows = run_chunk(k0, n, dt, plant.law, plant.params, x, plant.coupling,
-                             plant.dh_array, exo, *slots, ring, ctrl.latency, bus, rec_every, rec,
-                             pointing)
-            # A view of the reused record buffer: only what is kept past this chunk is copied.
-            rows_ = rec[:rows].copy() if keep else rec[:rows]
-            part = {"bus": rows_, "boresight": rows_[:, B.BORESIGHT:B.BORESIGHT + 3],
-                    "pointing_error": rows_[:, B.POINTING_ERROR]}
-            part["estimate_errors"] = estimate_errors(part["bus"], components, layout)
-            for name, err in part["estimate_errors"].items():
-                est_errors.setdefault(name, []).append(err)
-            part["tx"] = mute.update(rows_[:, B.TIME], np.degrees(part["pointing_error"]))
-            errors.append(part["pointing_error"].copy())
-            taus.append(part["bus"][:, B.TAU:B.TAU + 3].copy())
-            times.append(rows_[:, B.TIME].copy())
-            txs.append(part["tx"])
-            if recorder is not None:
-                write_part(recorder, part, layout, plant, frames_every, los)
-            if keep:
-                parts.append(part)
-        kpis = {}
-        if errors:
-            kpis = run_kpis(np.concatenate(times), np.concatenate(errors), np.concatenate(taus),
-                            plant.params[:, 5], {k: np.concatenate(v) for k, v in est_errors.items()},
-                            tx=np.concatenate(txs), acquisition_deg=cfg.scoring.acquisition_deg,
-                            hold_s=cfg.scoring.acquisition_hold_s)
-        if recorder is not None:
-            recorder.set_kpis(kpis)
-            recorder.set_status("complete")
+            for run in runs:
+                run.advance(k0, n, dt, exo, runs[0] if run is not runs[0] else None)
+        results = [run.finish(time.perf_counter() - wall0) for run in runs]
     finally:
-        if recorder is not None:
-            recorder.close()
-    return _result(parts, layout, kpis, str(log_path) if log_path else None,
-                   time.perf_counter() - wall0, keep, los, plant.dh)
+        for run in runs:
+            run.close()
+    return results
+
+
+class _Run:
+    """One run's state between chunks: its components, plant state, record and KPI inputs."""
+
+    def __init__(self, scenario, motion, log_path, *, keep: bool, overwrite: bool):
+        from workbench import kinematics as kin
+        from workbench.compliance import MuteLogic
+
+        cfg = scenario.config
+        self.cfg, self.keep, self.log_path = cfg, keep, log_path
+        plant_hz = cfg.rates.plant_hz
+        plant, layout, ctx, components = build_components(scenario)
+        self.plant, self.layout, self.components = plant, layout, components
+        self.ctrl = components[-1]
+        log_hz = cfg.log.rate_hz or min(plant_hz, 1000.0)
+        self.rec_every = rec_every = every_from_rate(log_hz, plant_hz, "log.rate_hz")
+        self.frames_every = max(1, every_from_rate(min(cfg.log.frames_rate_hz, log_hz), plant_hz,
+                                                   "log.frames_rate_hz") // rec_every)
+        self.los = los = line_of_sight(cfg)
+        self.pointing = np.concatenate([los, plant.boresight])
+        q0 = plant.q0
+        if cfg.antenna.start_on_target:
+            q0 = kin.ikine(los, motion.sample(np.zeros(1)).rpy[0], plant.dh,
+                           keyhole_elevation=np.radians(cfg.antenna.keyhole_elevation_deg))
+        self.x = np.concatenate([q0, np.zeros(3)])
+        self.bus = np.zeros(layout.size)
+        self.ring = np.zeros((self.ctrl.latency + 1, 3))
+        self.chunk = max(rec_every, int(CHUNK_SECONDS * plant_hz) // rec_every * rec_every)
+        self.rec = np.empty((self.chunk // rec_every + 1, layout.size))
+        self.recorder = None
+        if log_path is not None:
+            from workbench.log import Recorder
+            from workbench.log.runlog import run_metadata
+
+            self.recorder = Recorder(log_path, run_metadata(scenario), overwrite=overwrite)
+            self.recorder.write_static_geometry(plant.dh)
+        self.parts, self.errors, self.taus, self.times, self.txs = [], [], [], [], []
+        self.est_errors: dict = {}
+        self.mute = MuteLogic(**cfg.compliance.model_dump())
+
+    def advance(self, k0: int, n: int, dt: float, exo: np.ndarray, like=None) -> None:
+        """Run ``n`` plant steps from ``k0``; ``like``: a run of the same realisation that has
+        just advanced over this chunk (its sensor noise is copied, not drawn again)."""
+        comps, plant = self.components, self.plant
+        for j, c in enumerate(comps):
+            if c.prepare is not None:
+                if like is not None and j < MAX_SENSORS:
+                    c.prepare(k0, n, like.components[j])
+                else:
+                    c.prepare(k0, n)
+        slots = [a for c in comps for a in (_resolved(c.step), c.f, c.i, c.s, c.every)]
+        rows = run_chunk(k0, n, dt, plant.law, plant.params, self.x, plant.coupling,
+                         plant.dh_array, exo, *slots, self.ring, self.ctrl.latency, self.bus,
+                         self.rec_every, self.rec, self.pointing)
+        # A view of the reused record buffer: only what is kept past this chunk is copied.
+        rows_ = self.rec[:rows].copy() if self.keep else self.rec[:rows]
+        part = {"bus": rows_, "boresight": rows_[:, B.BORESIGHT:B.BORESIGHT + 3],
+                "pointing_error": rows_[:, B.POINTING_ERROR]}
+        part["estimate_errors"] = estimate_errors(rows_, comps, self.layout)
+        for name, err in part["estimate_errors"].items():
+            self.est_errors.setdefault(name, []).append(err)
+        part["tx"] = self.mute.update(rows_[:, B.TIME], np.degrees(part["pointing_error"]))
+        self.errors.append(part["pointing_error"].copy())
+        self.taus.append(rows_[:, B.TAU:B.TAU + 3].copy())
+        self.times.append(rows_[:, B.TIME].copy())
+        self.txs.append(part["tx"])
+        if self.recorder is not None:
+            from workbench.log.runlog import write_part
+
+            write_part(self.recorder, part, self.layout, plant, self.frames_every, self.los)
+        if self.keep:
+            self.parts.append(part)
+
+    def finish(self, wall: float) -> Result:
+        from workbench.kpi import run_kpis
+
+        cfg = self.cfg
+        kpis = {}
+        if self.errors:
+            kpis = run_kpis(np.concatenate(self.times), np.concatenate(self.errors),
+                            np.concatenate(self.taus), self.plant.params[:, 5],
+                            {k: np.concatenate(v) for k, v in self.est_errors.items()},
+                            tx=np.concatenate(self.txs), acquisition_deg=cfg.scoring.acquisition_deg,
+                            hold_s=cfg.scoring.acquisition_hold_s)
+        if self.recorder is not None:
+            self.recorder.set_kpis(kpis)
+            self.recorder.set_status("complete")
+        return _result(self.parts, self.layout, kpis,
+                       str(self.log_path) if self.log_path else None, wall, self.keep, self.los,
+                       self.plant.dh)
+
+    def close(self) -> None:
+        if self.recorder is not None:
+            self.recorder.close()
 
 
 def estimate_errors(rows, components, layout, truth_rows=None) -> dict:

@@ -58,7 +58,9 @@ def make_prepare(built, noise_offset: int, width: int, fill):
     global sample indices ``first_sample …``; ``s`` is the state (for carried noise states).
     """
 
-    def prepare(k0: int, n: int) -> None:
+    def prepare(k0: int, n: int, like=None) -> None:
+        """``like``: the same sensor (same configuration and seed) of another run that has just
+        prepared this chunk; its rows are copied instead of drawn again (batched runs)."""
         every = built.every
         j_a, j_b = -(-k0 // every), -(-(k0 + n) // every)
         s = built.s
@@ -71,8 +73,10 @@ def make_prepare(built, noise_offset: int, width: int, fill):
             grown[:noise_offset] = s[:noise_offset]
             built.s = s = grown
         s[K.S_J0] = j_a
-        rows = s[noise_offset:need].reshape(j_b - j_a, width)
-        fill(j_a, rows, s)
+        if like is not None:
+            s[noise_offset:need] = like.s[noise_offset:need]
+        else:
+            fill(j_a, s[noise_offset:need].reshape(j_b - j_a, width), s)
         s[K.S_NEXT] = j_b
 
     return prepare
