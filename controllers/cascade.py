@@ -64,7 +64,7 @@ from controllers.common import (
 from workbench import AXES
 from workbench import bus as B
 from workbench.errors import WorkbenchError
-from workbench.kinematics_nb import DH_SIZE, joint_axes
+from workbench.kinematics_nb import DH_SIZE, chain_frames, solve_axes
 from workbench.registry import CONTROLLERS
 from workbench.runner import Built
 from workbench.schema import Positive, Section, rad
@@ -166,14 +166,11 @@ KP, KPIT, KV, KVIT, AWG, TMAX, RLIM = range(7)
 NFA = 7
 # i: offsets (−1: absent) and the feed-forward mode
 I_REF, I_ANGLE, I_RATE, I_GYRO, I_BASE, I_FF, I_TAU, I_SLOT = range(8)
-# s: init, per axis (I_p, I_v, filter x1, x2), scratch: rates (3), feed-forward (3), joint axes
-#    (9), R_vehicle_dish (9)
+# s: init, per axis (I_p, I_v, filter x1, x2); the kinematics live in registers (no scratch)
 S_INIT, S_AXIS = 0, 1
 SIP, SIV, SR1, SR2 = range(4)
 NSA = 4
-S_RATE = S_AXIS + 3 * NSA
-S_FF, S_AXES, S_ROT = S_RATE + 3, S_RATE + 6, S_RATE + 15
-N_S = S_RATE + 24
+N_S = S_AXIS + 3 * NSA
 
 
 def pack(law: CascadeLaw, dh_array) -> np.ndarray:
@@ -192,48 +189,31 @@ def pack(law: CascadeLaw, dh_array) -> np.ndarray:
     return f
 
 
-@nb.njit(cache=True, inline="always")
-def _solve_joints(z, c0, c1, c2, out):
-    """``out = Z⁻¹·c`` for the joint axes ``z`` (rows, vehicle frame) by Cramer's rule with triple
-    products, as :func:`workbench.kinematics_nb.joint_rates` (no allocation)."""
-    det = (z[0, 0] * (z[1, 1] * z[2, 2] - z[1, 2] * z[2, 1])
-           + z[0, 1] * (z[1, 2] * z[2, 0] - z[1, 0] * z[2, 2])
-           + z[0, 2] * (z[1, 0] * z[2, 1] - z[1, 1] * z[2, 0]))
-    for j in range(3):
-        a, b = (j + 1) % 3, (j + 2) % 3
-        cx = z[a, 1] * z[b, 2] - z[a, 2] * z[b, 1]
-        cy = z[a, 2] * z[b, 0] - z[a, 0] * z[b, 2]
-        cz = z[a, 0] * z[b, 1] - z[a, 1] * z[b, 0]
-        out[j] = (c0 * cx + c1 * cy + c2 * cz) / det
-
-
 @nb.njit(B.STEP_SIGNATURE, cache=True)
 def cascade_step(f, i, s, bus, k):
     """Runner step of ``cascade``."""
     first = s[S_INIT] == 0.0
     ang = i[I_ANGLE]
-    theta = bus[ang:ang + 3]
-    rate = s[S_RATE:S_RATE + 3]
-    ff = s[S_FF:S_FF + 3]
+    t0, t1, t2 = bus[ang], bus[ang + 1], bus[ang + 2]
+    theta = (t0, t1, t2)
     base = i[I_BASE]
     wb0, wb1, wb2 = 0.0, 0.0, 0.0
     if base >= 0:
         wb0, wb1, wb2 = bus[base], bus[base + 1], bus[base + 2]
-    z = s[S_AXES:S_AXES + 9].reshape(3, 3)
-    R = s[S_ROT:S_ROT + 9]
-    if i[I_RATE] < 0 or i[I_FF] == 1:  # the joint axes at the measured angles are needed
-        joint_axes(f[F_DH:F_DH + DH_SIZE], theta, z, R)
+    rate = (0.0, 0.0, 0.0)
+    ff = (0.0, 0.0, 0.0)
     if i[I_RATE] >= 0:
-        for a in range(3):
-            rate[a] = bus[i[I_RATE] + a]
-    else:  # R_vd·ω_dish − ω_base = Σ z_j q̇_j
-        g = i[I_GYRO]
-        w0, w1, w2 = bus[g], bus[g + 1], bus[g + 2]
-        _solve_joints(z, R[0] * w0 + R[1] * w1 + R[2] * w2 - wb0,
-                      R[3] * w0 + R[4] * w1 + R[5] * w2 - wb1,
-                      R[6] * w0 + R[7] * w1 + R[8] * w2 - wb2, rate)
-    if i[I_FF] == 1:  # the joint rates that cancel the vehicle's rotation
-        _solve_joints(z, -wb0, -wb1, -wb2, ff)
+        rate = (bus[i[I_RATE]], bus[i[I_RATE] + 1], bus[i[I_RATE] + 2])
+    if i[I_RATE] < 0 or i[I_FF] == 1:  # the joint axes at the measured angles are needed
+        R, z0, z1, z2 = chain_frames(f, F_DH, t0, t1, t2)
+        if i[I_RATE] < 0:  # R_vd·ω_dish − ω_base = Σ z_j q̇_j
+            g = i[I_GYRO]
+            w0, w1, w2 = bus[g], bus[g + 1], bus[g + 2]
+            rate = solve_axes(z0, z1, z2, R[0] * w0 + R[1] * w1 + R[2] * w2 - wb0,
+                              R[3] * w0 + R[4] * w1 + R[5] * w2 - wb1,
+                              R[6] * w0 + R[7] * w1 + R[8] * w2 - wb2)
+        if i[I_FF] == 1:  # the joint rates that cancel the vehicle's rotation
+            ff = solve_axes(z0, z1, z2, -wb0, -wb1, -wb2)
     phi = f[F_PHI:F_PHI + 4]
     for a in range(3):
         p = F_AXIS + a * NFA
@@ -242,12 +222,9 @@ def cascade_step(f, i, s, bus, k):
         if first:
             s[q + SIP], s[q + SIV], s[q + SR1], s[q + SR2] = 0.0, 0.0, r, 0.0
         rd, _ = filter_reference(phi, f[F_WF], s, q + SR1, r)
-        if i[I_FF] == 2:
-            ff[a] = rd
-        elif i[I_FF] == 0:
-            ff[a] = 0.0
+        ff_a = rd if i[I_FF] == 2 else ff[a]
         e = wrap(r - theta[a])
-        w_free = f[p + KP] * e + s[q + SIP] + ff[a]
+        w_free = f[p + KP] * e + s[q + SIP] + ff_a
         w_ref = clamp(w_free, f[p + RLIM])
         e_w = w_ref - rate[a]
         i_v = s[q + SIV]
@@ -259,7 +236,7 @@ def cascade_step(f, i, s, bus, k):
         bus[i[I_TAU] + a] = u
         o = i[I_SLOT]
         bus[o + a], bus[o + 3 + a], bus[o + 6 + a] = e, w_ref, rate[a]
-        bus[o + 9 + a], bus[o + 12 + a] = ff[a], i_v
+        bus[o + 9 + a], bus[o + 12 + a] = ff_a, i_v
     s[S_INIT] = 1.0
 
 

@@ -163,17 +163,27 @@ def kalman_covariance_flat(P, F, Q, H, R, K):
     return change / scale
 
 
+@nb.njit(cache=True, inline="always")
+def kalman_state(x0, x1, x2, K, k, F, fo, H, ho, z0, z1):
+    """The state half of the filter on scalars: ``x ← F x``, then ``x += K (z − H x)``.
+
+    ``K``, ``F``, ``H`` are read at offsets ``k``, ``fo``, ``ho`` of their (parameter or state)
+    vectors; returns the new ``x``. No views, no stores: the per-step caller keeps ``x`` where it
+    wants it.
+    """
+    p0 = F[fo] * x0 + F[fo + 1] * x1 + F[fo + 2] * x2
+    p1 = F[fo + 3] * x0 + F[fo + 4] * x1 + F[fo + 5] * x2
+    p2 = F[fo + 6] * x0 + F[fo + 7] * x1 + F[fo + 8] * x2
+    y0 = z0 - (H[ho] * p0 + H[ho + 1] * p1 + H[ho + 2] * p2)
+    y1 = z1 - (H[ho + 3] * p0 + H[ho + 4] * p1 + H[ho + 5] * p2)
+    return (p0 + K[k] * y0 + K[k + 1] * y1, p1 + K[k + 2] * y0 + K[k + 3] * y1,
+            p2 + K[k + 4] * y0 + K[k + 5] * y1)
+
+
 @nb.njit(cache=True)
 def kalman_state_flat(x, K, F, H, z0, z1):
-    """The state half of :func:`kalman_step_flat`: ``x ← F x``, then ``x += K (z − H x)``."""
-    x0 = F[0] * x[0] + F[1] * x[1] + F[2] * x[2]
-    x1 = F[3] * x[0] + F[4] * x[1] + F[5] * x[2]
-    x2 = F[6] * x[0] + F[7] * x[1] + F[8] * x[2]
-    y0 = z0 - (H[0] * x0 + H[1] * x1 + H[2] * x2)
-    y1 = z1 - (H[3] * x0 + H[4] * x1 + H[5] * x2)
-    x[0] = x0 + K[0] * y0 + K[1] * y1
-    x[1] = x1 + K[2] * y0 + K[3] * y1
-    x[2] = x2 + K[4] * y0 + K[5] * y1
+    """The state half of :func:`kalman_step_flat` in place: ``x ← F x``, ``x += K (z − H x)``."""
+    x[0], x[1], x[2] = kalman_state(x[0], x[1], x[2], K, 0, F, 0, H, 0, z0, z1)
 
 
 @nb.njit(cache=True)

@@ -24,11 +24,11 @@ import numpy as np
 
 import workbench._numba_cache  # noqa: F401  (before any @njit: cross-file stale-cache safety)
 from estimators.axis import (STEADY_STEPS, STEADY_TOL, complementary_gain, complementary_step,
-                             design_kalman, kalman_covariance_flat, kalman_state_flat)
+                             design_kalman, kalman_covariance_flat, kalman_state)
 from workbench import AXES
 from workbench import bus as B
 from workbench.errors import WorkbenchError
-from workbench.kinematics_nb import DH_SIZE, joint_rates
+from workbench.kinematics_nb import DH_SIZE, chain_frames, solve_axes
 from workbench.registry import ESTIMATORS
 from workbench.runner import Built
 from workbench.schema import NonNegative, Positive, Section, rad
@@ -47,12 +47,10 @@ F_KF = F_DH + DH_SIZE  # F(9) Q(9) H(6) R(4)
 F_DT = F_KF + 28
 F_A, F_BG = F_DT + 1, F_DT + 2  # complementary: blend, bias gain
 N_F = F_DT + 3
-# state: x (3 axes × 3), the shared covariance P (9), initialised flag, scratch (inputs, base
-# rate, kinematics), the shared gain K (6) and the count of converged covariance steps
-S_X, S_P, S_INIT = 0, 9, 36
-S_ZA, S_ZR, S_BASE, S_WORK = 37, 40, 43, 46
-S_K, S_STEADY = 64, 70
-N_S = 71
+# state: x (3 axes × 3), the shared covariance P (9), initialised flag, the shared gain K (6) and
+# the count of converged covariance steps
+S_X, S_P, S_INIT, S_K, S_STEADY = 0, 9, 18, 19, 25
+N_S = 26
 
 
 class _Inputs(Section):
@@ -80,17 +78,20 @@ class ComplementaryConfig(_Inputs):
     bias_gain: NonNegative = 0.2  # 1/s: integrator on the angle residual that learns the bias
 
 
-@nb.njit(cache=True)
-def _inputs(f, i, s, bus):
-    """Encoder angles and gyro-derived joint rates into the state's scratch (no allocation)."""
-    enc = bus[i[I_ENC]:i[I_ENC] + 3]
-    base = s[S_BASE:S_BASE + 3]
-    for c in range(3):
-        base[c] = bus[i[I_BASE] + c] if i[I_BASE] >= 0 else 0.0
-        s[S_ZA + c] = enc[c]
-    joint_rates(f[F_DH:F_DH + DH_SIZE], enc, bus[i[I_GYRO]:i[I_GYRO] + 3], base, s[S_ZR:S_ZR + 3],
-                s[S_WORK:S_WORK + 18])
-    return s[S_ZA:S_ZA + 3], s[S_ZR:S_ZR + 3]
+@nb.njit(cache=True, inline="always")
+def _inputs(f, i, bus):
+    """Encoder angles and the gyro-derived joint rates, as scalars (no scratch, no views):
+    ``R_vd·ω_dish − ω_base = Σ z_j q̇_j`` at the encoder angles."""
+    e, g, b = i[I_ENC], i[I_GYRO], i[I_BASE]
+    a0, a1, a2 = bus[e], bus[e + 1], bus[e + 2]
+    R, z0, z1, z2 = chain_frames(f, F_DH, a0, a1, a2)
+    w0, w1, w2 = bus[g], bus[g + 1], bus[g + 2]
+    r0 = R[0] * w0 + R[1] * w1 + R[2] * w2
+    r1 = R[3] * w0 + R[4] * w1 + R[5] * w2
+    r2 = R[6] * w0 + R[7] * w1 + R[8] * w2
+    if b >= 0:
+        r0, r1, r2 = r0 - bus[b], r1 - bus[b + 1], r2 - bus[b + 2]
+    return (a0, a1, a2), solve_axes(z0, z1, z2, r0, r1, r2)
 
 
 @nb.njit(B.STEP_SIGNATURE, cache=True)
@@ -101,28 +102,32 @@ def kalman_component(f, i, s, bus, k):
     the steady-state gain once the Riccati recursion has converged to round-off
     (:data:`estimators.axis.STEADY_TOL`), after which a step is the state update alone.
     """
-    z_angle, z_rate = _inputs(f, i, s, bus)
-    F, Q = f[F_KF:F_KF + 9], f[F_KF + 9:F_KF + 18]  # flat views: no copies per step
-    H, R = f[F_KF + 18:F_KF + 24], f[F_KF + 24:F_KF + 28]
-    P, K = s[S_P:S_P + 9], s[S_K:S_K + 6]
+    z_angle, z_rate = _inputs(f, i, bus)
     if s[S_STEADY] < STEADY_STEPS:
+        F, Q = f[F_KF:F_KF + 9], f[F_KF + 9:F_KF + 18]  # flat views: no copies
+        H, R = f[F_KF + 18:F_KF + 24], f[F_KF + 24:F_KF + 28]
+        P, K = s[S_P:S_P + 9], s[S_K:S_K + 6]
         converged = kalman_covariance_flat(P, F, Q, H, R, K) <= STEADY_TOL
         s[S_STEADY] = s[S_STEADY] + 1.0 if converged else 0.0
     out = i[I_OUT]
+    first = s[S_INIT] == 0.0
+    var = s[S_P]
     for a in range(3):
-        x = s[S_X + 3 * a:S_X + 3 * a + 3]
-        if s[S_INIT] == 0.0:
-            x[0], x[1], x[2] = z_angle[a], z_rate[a], 0.0
-        kalman_state_flat(x, K, F, H, z_angle[a], z_rate[a])
-        bus[out + a], bus[out + 3 + a], bus[out + 6 + a] = x[0], x[1], x[2]
-        bus[out + 9 + a] = P[0]
+        o = S_X + 3 * a
+        if first:
+            s[o], s[o + 1], s[o + 2] = z_angle[a], z_rate[a], 0.0
+        x0, x1, x2 = kalman_state(s[o], s[o + 1], s[o + 2], s, S_K, f, F_KF, f, F_KF + 18,
+                                  z_angle[a], z_rate[a])
+        s[o], s[o + 1], s[o + 2] = x0, x1, x2
+        bus[out + a], bus[out + 3 + a], bus[out + 6 + a] = x0, x1, x2
+        bus[out + 9 + a] = var
     s[S_INIT] = 1.0
 
 
 @nb.njit(B.STEP_SIGNATURE, cache=True)
 def complementary_component(f, i, s, bus, k):
     """Runner step of ``complementary``."""
-    z_angle, z_rate = _inputs(f, i, s, bus)
+    z_angle, z_rate = _inputs(f, i, bus)
     out = i[I_OUT]
     for a in range(3):
         if s[S_INIT] == 0.0:

@@ -39,6 +39,17 @@ def rpy_to_matrix(roll, pitch, yaw, R):
     R[6], R[7], R[8] = -sp, cp * sr, cp * cr
 
 
+@nb.njit(cache=True, inline="always")
+def rpy_rotation(roll, pitch, yaw):
+    """:func:`rpy_to_matrix` as a 9-tuple (registers, no array)."""
+    cr, sr = math.cos(roll), math.sin(roll)
+    cp, sp = math.cos(pitch), math.sin(pitch)
+    cy, sy = math.cos(yaw), math.sin(yaw)
+    return (cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr,
+            sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr,
+            -sp, cp * sr, cp * cr)
+
+
 @nb.njit(cache=True)
 def _identity(R):
     for n in range(9):
@@ -59,6 +70,49 @@ def _link(dh, j, q, R):
     R[1], R[4], R[7] = ca * y0 + sa * zx, ca * y1 + sa * zy, ca * y2 + sa * zz
     R[2], R[5], R[8] = -sa * y0 + ca * zx, -sa * y1 + ca * zy, -sa * y2 + ca * zz
     return zx, zy, zz, x0, x1, x2
+
+
+@nb.njit(cache=True, inline="always")
+def _link_s(R, th, ca, sa):
+    """:func:`_link` on a 9-tuple: ``(R·Rz(th)·Rx(alpha), z_{j-1}, x_j)``, all in registers."""
+    c, s = math.cos(th), math.sin(th)
+    zx, zy, zz = R[2], R[5], R[8]
+    x0, x1, x2 = c * R[0] + s * R[1], c * R[3] + s * R[4], c * R[6] + s * R[7]
+    y0, y1, y2 = -s * R[0] + c * R[1], -s * R[3] + c * R[4], -s * R[6] + c * R[7]
+    out = (x0, ca * y0 + sa * zx, -sa * y0 + ca * zx,
+           x1, ca * y1 + sa * zy, -sa * y1 + ca * zy,
+           x2, ca * y2 + sa * zz, -sa * y2 + ca * zz)
+    return out, (zx, zy, zz), (x0, x1, x2)
+
+
+@nb.njit(cache=True, inline="always")
+def chain_frames(dh, o, q0, q1, q2):
+    """``R_vehicle_dish`` and the joint axes at joint angles ``(q0, q1, q2)``, as tuples; the
+    packed DH table is ``dh[o : o + DH_SIZE]`` (a parameter vector and an offset, no view).
+
+    Returns ``(R, z0, z1, z2)``: ``R`` row-major (9), ``z_j`` the axis of joint j in vehicle
+    coordinates (3 each). The same chain as :func:`dish_rotation` / :func:`joint_axes`, computed in
+    registers: the per-step callers (sensors, estimators, controllers, the runner's coupling) write
+    nothing to memory, which would force every later read of their arrays to reload.
+    """
+    eye = (1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0)
+    R, z0, _ = _link_s(eye, q0 + dh[o + 3], dh[o + 4], dh[o + 5])
+    o1, o2 = o + DH_STRIDE, o + 2 * DH_STRIDE
+    R, z1, _ = _link_s(R, q1 + dh[o1 + 3], dh[o1 + 4], dh[o1 + 5])
+    R, z2, _ = _link_s(R, q2 + dh[o2 + 3], dh[o2 + 4], dh[o2 + 5])
+    return R, z0, z1, z2
+
+
+@nb.njit(cache=True, inline="always")
+def solve_axes(z0, z1, z2, c0, c1, c2):
+    """``q̇`` with ``Σ_j z_j q̇_j = c`` by Cramer's rule with triple products (cyclically
+    ``q̇_0 = c·(z1×z2)/det``, ``det = z0·(z1×z2)``); singular only for coplanar axes."""
+    a0, a1, a2 = _cross(z1[0], z1[1], z1[2], z2[0], z2[1], z2[2])
+    b0, b1, b2 = _cross(z2[0], z2[1], z2[2], z0[0], z0[1], z0[2])
+    d0, d1, d2 = _cross(z0[0], z0[1], z0[2], z1[0], z1[1], z1[2])
+    det = z0[0] * a0 + z0[1] * a1 + z0[2] * a2
+    return ((c0 * a0 + c1 * a1 + c2 * a2) / det, (c0 * b0 + c1 * b1 + c2 * b2) / det,
+            (c0 * d0 + c1 * d1 + c2 * d2) / det)
 
 
 @nb.njit(cache=True)
@@ -88,28 +142,15 @@ def joint_rates(dh, q, omega_dish, omega_base, out, work):
     """Joint rates from the dish's angular velocity (dish frame) and the base's (vehicle frame).
 
     ``R_vd·ω_dish − ω_base = Σ_j z_j q̇_j`` (the relative angular velocity is carried by the joint
-    axes z_j), solved by Cramer's rule with triple products — ``q̇_0 = rel·(z1×z2)/det`` and
-    cyclically, ``det = z0·(z1×z2)`` — singular only when the joint axes become coplanar.
-    ``work``: scratch of at least 18 floats (no allocation per call: this runs every step).
+    axes z_j), solved by Cramer's rule with triple products (:func:`solve_axes`) — singular only
+    when the joint axes become coplanar. ``work`` is unused (kept for callers that pass scratch).
     """
-    R = work[0:9]
-    z = work[9:18]
-    _identity(R)
-    for j in range(3):
-        z[3 * j], z[3 * j + 1], z[3 * j + 2], _, _, _ = _link(dh, j, q, R)
-    r0 = R[0] * omega_dish[0] + R[1] * omega_dish[1] + R[2] * omega_dish[2] - omega_base[0]
-    r1 = R[3] * omega_dish[0] + R[4] * omega_dish[1] + R[5] * omega_dish[2] - omega_base[1]
-    r2 = R[6] * omega_dish[0] + R[7] * omega_dish[1] + R[8] * omega_dish[2] - omega_base[2]
-    det = 0.0
-    for j in range(3):
-        a, b = (j + 1) % 3, (j + 2) % 3
-        cx, cy, cz = _cross(z[3 * a], z[3 * a + 1], z[3 * a + 2], z[3 * b], z[3 * b + 1],
-                            z[3 * b + 2])
-        out[j] = r0 * cx + r1 * cy + r2 * cz
-        if j == 0:
-            det = z[0] * cx + z[1] * cy + z[2] * cz
-    for j in range(3):
-        out[j] /= det
+    R, z0, z1, z2 = chain_frames(dh, 0, q[0], q[1], q[2])
+    w0, w1, w2 = omega_dish[0], omega_dish[1], omega_dish[2]
+    r0 = R[0] * w0 + R[1] * w1 + R[2] * w2 - omega_base[0]
+    r1 = R[3] * w0 + R[4] * w1 + R[5] * w2 - omega_base[1]
+    r2 = R[6] * w0 + R[7] * w1 + R[8] * w2 - omega_base[2]
+    out[0], out[1], out[2] = solve_axes(z0, z1, z2, r0, r1, r2)
 
 
 @nb.njit(cache=True)

@@ -37,7 +37,7 @@ from workbench import bus as B
 B.check_layout("workbench.runner", (0, 1, 4, 7, 10, 13, 16, 19, 22, 25, 28, 31, 32))
 from workbench.errors import WorkbenchError
 from workbench.inputs import open_loop_torque, read_torque_table
-from workbench.kinematics_nb import dish_rotation, joint_axes, pack_dh, rpy_to_matrix
+from workbench.kinematics_nb import chain_frames, pack_dh, rpy_rotation
 from workbench.plant.siso import net_torque, pack_params, step_axis
 
 CHUNK_SECONDS = 10.0
@@ -131,25 +131,27 @@ def every_from_rate(rate_hz: float, plant_hz: float, what: str) -> int:
     return n
 
 
-@nb.njit(cache=True)
-def _score_pointing(bus, dh, pointing, R, Rv, have_R):
+@nb.njit(cache=True, inline="always")
+def _score_pointing(bus, R, pointing):
     """True boresight (world) and its angle to the line of sight, into the bus truth block.
 
-    ``R`` is ``R_vehicle_dish`` at the step's joint angles when ``have_R`` (the coupling has just
-    computed it), else it is computed here."""
-    if not have_R:
-        dish_rotation(dh, bus[B.Q:B.Q + 3], R)
-    rpy_to_matrix(bus[B.VEH_RPY], bus[B.VEH_RPY + 1], bus[B.VEH_RPY + 2], Rv)
+    ``R`` is ``R_vehicle_dish`` (9-tuple) at the step's joint angles."""
+    Rv = rpy_rotation(bus[B.VEH_RPY], bus[B.VEH_RPY + 1], bus[B.VEH_RPY + 2])
     b0 = R[0] * pointing[3] + R[1] * pointing[4] + R[2] * pointing[5]
     b1 = R[3] * pointing[3] + R[4] * pointing[4] + R[5] * pointing[5]
     b2 = R[6] * pointing[3] + R[7] * pointing[4] + R[8] * pointing[5]
-    for r in range(3):
-        bus[B.BORESIGHT + r] = Rv[3 * r] * b0 + Rv[3 * r + 1] * b1 + Rv[3 * r + 2] * b2
-    w0, w1, w2 = bus[B.BORESIGHT], bus[B.BORESIGHT + 1], bus[B.BORESIGHT + 2]
+    w0 = Rv[0] * b0 + Rv[1] * b1 + Rv[2] * b2
+    w1 = Rv[3] * b0 + Rv[4] * b1 + Rv[5] * b2
+    w2 = Rv[6] * b0 + Rv[7] * b1 + Rv[8] * b2
+    bus[B.BORESIGHT], bus[B.BORESIGHT + 1], bus[B.BORESIGHT + 2] = w0, w1, w2
     l0, l1, l2 = pointing[0], pointing[1], pointing[2]
     c0, c1, c2 = w1 * l2 - w2 * l1, w2 * l0 - w0 * l2, w0 * l1 - w1 * l0
     bus[B.POINTING_ERROR] = math.atan2(math.sqrt(c0 * c0 + c1 * c1 + c2 * c2),
                                        w0 * l0 + w1 * l1 + w2 * l2)
+
+
+_EYE = (1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0)
+_ZERO3 = (0.0, 0.0, 0.0)
 
 
 @nb.njit(cache=True, inline="always")
@@ -181,8 +183,6 @@ def run_chunk(k0, n, dt, law, pp, x, coupling, dh, exo,
     ``exo[i] = [vehicle rpy(3), omega(3), alpha(3), open-loop torque(3), linear accel(3),
     mean alpha over the step(3)]`` at step ``k0 + i``. Sensor slots run in order 0..3 (the sensors of a scenario, then empty ones).
     """
-    axes = np.empty((3, 3))
-    rot, rot2 = np.empty(9), np.empty(9)
     nring = ring.shape[0]
     row = 0
     # The next step each slot is due at (k % every == 0): one comparison per slot and step, where a
@@ -230,13 +230,20 @@ def run_chunk(k0, n, dt, law, pp, x, coupling, dh, exo,
         slot += 1
         if slot == nring:
             slot = 0
-        if coupling:
-            joint_axes(dh, x, axes, rot)
+        scoring = k == nr
+        if coupling or scoring:  # the chain at the step's angles, in registers
+            R, z0, z1, z2 = chain_frames(dh, 0, x[0], x[1], x[2])
+        else:
+            R, z0, z1, z2 = _EYE, _ZERO3, _ZERO3, _ZERO3
+        if scoring:  # score before the step changes x (the record row is the state at t_k)
+            nr += rec_every
+            _score_pointing(bus, R, pointing)
         for a in range(3):
             J = pp[a, 0]
             alpha = 0.0
-            if coupling:
-                alpha = axes[a, 0] * exo[i, 15] + axes[a, 1] * exo[i, 16] + axes[a, 2] * exo[i, 17]
+            if coupling:  # the base's angular acceleration about the joint axis
+                z = z0 if a == 0 else (z1 if a == 1 else z2)
+                alpha = z[0] * exo[i, 15] + z[1] * exo[i, 16] + z[2] * exo[i, 17]
             cmd = ring[delayed, a] if k >= latency else 0.0
             u_raw = cmd + exo[i, 9 + a]
             tmax = pp[a, 5]
@@ -244,9 +251,7 @@ def run_chunk(k0, n, dt, law, pp, x, coupling, dh, exo,
             u = net_torque(u_raw, tmax, J, alpha)
             x[a], x[3 + a] = step_axis(law, x[a], x[3 + a], u, J, pp[a, 1], pp[a, 2], pp[a, 3],
                                        pp[a, 4], dt)
-        if k == nr:
-            nr += rec_every
-            _score_pointing(bus, dh, pointing, rot, rot2, coupling)
+        if scoring:
             for j in range(bus.shape[0]):
                 rec[row, j] = bus[j]
             row += 1
@@ -582,8 +587,10 @@ def estimate_errors(rows, components, layout, truth_rows=None) -> dict:
             continue
         slot = comp.slots[0]
         for prefix, truth_name in comp.truth.items():
-            cols = [j for j, c in enumerate(slot.columns) if c.startswith(prefix + "_")]
-            est = rows[:, [slot.offset + j for j in cols]]
+            cols = [slot.offset + j for j, c in enumerate(slot.columns)
+                    if c.startswith(prefix + "_")]
+            contiguous = cols == list(range(cols[0], cols[0] + len(cols)))
+            est = rows[:, cols[0]:cols[0] + len(cols)] if contiguous else rows[:, cols]
             err = est - truth_rows[:, layout.get(truth_name).slice]
             if truth_name == "q":  # angles: the shorter way round, into [−π, π)
                 err -= 2 * np.pi * np.floor((err + np.pi) / (2 * np.pi))  # (a floor, not a slow %)

@@ -96,10 +96,10 @@ SE_C0 = 1  # 3: counts at the first sample (incremental)
 # -------------------------------------------------------------------------------------- kinematics
 # The compiled DH kinematics are shared with the runner and the estimators.
 from workbench.kinematics_nb import (  # noqa: E402,F401
-    _cross, _identity, _link, dish_rotation, rpy_to_matrix)
+    _cross, _identity, _link, chain_frames, dish_rotation, rpy_to_matrix)
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, inline="always")
 def _rigid(w, al, acc, r0, r1, r2):
     """``acc += α × r + ω × (ω × r)``: a point ``r`` of a rigid body."""
     t0, t1, t2 = _cross(al[0], al[1], al[2], r0, r1, r2)
@@ -110,7 +110,7 @@ def _rigid(w, al, acc, r0, r1, r2):
     acc[2] += t2 + v2
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, inline="always")
 def chain(dh, q, qd, qdd, accel, R, w, al, acc):
     """Carry ω (and, with ``accel``, α and the acceleration) through the links; see module doc.
 
@@ -132,7 +132,7 @@ def chain(dh, q, qd, qdd, accel, R, w, al, acc):
             _rigid(w, al, acc, d * zx + a * x0, d * zy + a * x1, d * zz + a * x2)
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, inline="always")
 def _imu_motion(f, i, s, bus, accel):
     """Inertial ω and specific force of the sensor into s[S_W], s[S_AC] (vehicle coords) and
     ``R_vehicle_sensor`` into s[S_R]."""
@@ -166,26 +166,31 @@ def _imu_motion(f, i, s, bus, accel):
                R[3] * L[0] + R[4] * L[1] + R[5] * L[2], R[6] * L[0] + R[7] * L[1] + R[8] * L[2])
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, inline="always")
 def _measure(f, i, s, bus, k, v):
-    """The error chain on the true vector ``v`` (vehicle coords), sensor axes ``R^T·v``:
-    scale/misalignment → low-pass → + noise and biases → quantisation → saturation → delay."""
+    """:func:`_measure_axes` of the true vector ``v`` (vehicle coords) in the sensor axes
+    ``R^T·v`` (``R = R_vehicle_sensor`` in s[S_R])."""
     R = s[S_R:S_R + 9]
-    x0 = R[0] * v[0] + R[3] * v[1] + R[6] * v[2]
-    x1 = R[1] * v[0] + R[4] * v[1] + R[7] * v[2]
-    x2 = R[2] * v[0] + R[5] * v[1] + R[8] * v[2]
+    _measure_axes(f, i, s, bus, k, R[0] * v[0] + R[3] * v[1] + R[6] * v[2],
+                  R[1] * v[0] + R[4] * v[1] + R[7] * v[2], R[2] * v[0] + R[5] * v[1] + R[8] * v[2])
+
+
+@nb.njit(cache=True, inline="always")
+def _measure_axes(f, i, s, bus, k, x0, x1, x2):
+    """The error chain on the true vector ``x`` in sensor axes: scale/misalignment → low-pass →
+    + noise and biases → quantisation → saturation → delay."""
     first = s[S_COUNT] == 0
     a = f[F_LPF]
-    y = s[S_LPF:S_LPF + 3]
-    for c in range(3):
-        u = f[F_A + 3 * c] * x0 + f[F_A + 3 * c + 1] * x1 + f[F_A + 3 * c + 2] * x2
-        y[c] = u if first else a * y[c] + (1.0 - a) * u
     row = i[I_NOISE] + 3 * (k // i[I_EVERY] - np.int64(s[S_J0]))
     res, lim = f[F_RES], f[F_RANGE]
     n = i[I_NLAT]
     slot = i[I_RING] + 3 * (np.int64(s[S_COUNT]) % n) if n > 0 else 0
     for c in range(3):
-        out = y[c]
+        u = f[F_A + 3 * c] * x0 + f[F_A + 3 * c + 1] * x1 + f[F_A + 3 * c + 2] * x2
+        if a != 0.0:
+            u = u if first else a * s[S_LPF + c] + (1.0 - a) * u
+            s[S_LPF + c] = u
+        out = u
         if i[I_NOISY] == 1:
             out += s[row + c]
         if res > 0.0:
@@ -204,9 +209,28 @@ def _measure(f, i, s, bus, k, v):
 
 @nb.njit(B.STEP_SIGNATURE, cache=True)
 def gyro_step(f, i, s, bus, k):
-    """3-axis gyro: inertial angular rate of its mount, in the sensor frame, through the errors."""
-    _imu_motion(f, i, s, bus, False)
-    _measure(f, i, s, bus, k, s[S_W:S_W + 3])
+    """3-axis gyro: inertial angular rate of its mount, in the sensor frame, through the errors.
+
+    ``ω = ω_vehicle (+ Earth's rate) + Σ_j z_j q̇_j`` (dish mount), seen in the mount's axes; the
+    kinematics in registers (:func:`workbench.kinematics_nb.chain_frames`)."""
+    w0, w1, w2 = bus[B.VEH_OMEGA], bus[B.VEH_OMEGA + 1], bus[B.VEH_OMEGA + 2]
+    if f[F_EARTH] != 0.0 or f[F_EARTH + 1] != 0.0 or f[F_EARTH + 2] != 0.0:
+        Rw = s[S_R:S_R + 9]  # world ← vehicle: rotate the world-frame Earth rate into the vehicle
+        rpy_to_matrix(bus[B.VEH_RPY], bus[B.VEH_RPY + 1], bus[B.VEH_RPY + 2], Rw)
+        e0, e1, e2 = f[F_EARTH], f[F_EARTH + 1], f[F_EARTH + 2]
+        w0 += Rw[0] * e0 + Rw[3] * e1 + Rw[6] * e2
+        w1 += Rw[1] * e0 + Rw[4] * e1 + Rw[7] * e2
+        w2 += Rw[2] * e0 + Rw[5] * e1 + Rw[8] * e2
+    if i[I_MOUNT] == 1:
+        R, z0, z1, z2 = chain_frames(f, F_DH, bus[B.Q], bus[B.Q + 1], bus[B.Q + 2])
+        d0, d1, d2 = bus[B.QD], bus[B.QD + 1], bus[B.QD + 2]
+        w0 += z0[0] * d0 + z1[0] * d1 + z2[0] * d2
+        w1 += z0[1] * d0 + z1[1] * d1 + z2[1] * d2
+        w2 += z0[2] * d0 + z1[2] * d1 + z2[2] * d2
+        _measure_axes(f, i, s, bus, k, R[0] * w0 + R[3] * w1 + R[6] * w2,
+                      R[1] * w0 + R[4] * w1 + R[7] * w2, R[2] * w0 + R[5] * w1 + R[8] * w2)
+    else:
+        _measure_axes(f, i, s, bus, k, w0, w1, w2)
 
 
 @nb.njit(B.STEP_SIGNATURE, cache=True)

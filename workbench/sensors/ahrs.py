@@ -98,7 +98,7 @@ def build_ahrs(cfg: AhrsConfig, ctx, name: str | None = None):
     s[S_DRIFT:S_DRIFT + 3] = drift * start.standard_normal(3)  # stationary from the start
 
     def fill(first_sample, rows, state):
-        rows[:] = noise.standard_normal(rows.shape)  # sequential draws: chunking cannot matter
+        noise.standard_normal(out=rows)  # sequential draws: chunking cannot matter
 
     if noisy:
         built.prepare = make_prepare(built, noise_at, 6, fill)

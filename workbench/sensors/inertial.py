@@ -206,17 +206,25 @@ def _build_imu(cfg, ctx, name, kind):
     step = K.gyro_step if gyro else K.accelerometer_step
     built = Built(where, step, f, i, s, every, [slot])
 
+    scratch = []  # one reused buffer of normal draws (allocating per chunk costs a third more)
+
     def fill(first, rows, s):
         rows[:] = bias
         m = rows.shape[0]
+        if not scratch or scratch[0].shape[0] < m:
+            scratch[:] = [np.empty((m, 3))]
+        w = scratch[0][:m]
         if d["white"] > 0:
-            rows += d["white"] * streams[0].standard_normal((m, 3))
+            streams[0].standard_normal(out=w)
+            w *= d["white"]
+            rows += w
         if d["gm_sigma"] > 0:
-            K.add_gauss_markov(streams[1].standard_normal((m, 3)), d["gm_phi"], d["gm_drive"],
-                               d["gm_sigma"], first == 0, s[K.S_GM:K.S_GM + 3], rows)
+            streams[1].standard_normal(out=w)
+            K.add_gauss_markov(w, d["gm_phi"], d["gm_drive"], d["gm_sigma"], first == 0,
+                               s[K.S_GM:K.S_GM + 3], rows)
         if d["rw_step"] > 0:
-            K.add_random_walk(streams[2].standard_normal((m, 3)), d["rw_step"],
-                              s[K.S_RW:K.S_RW + 3], rows)
+            streams[2].standard_normal(out=w)
+            K.add_random_walk(w, d["rw_step"], s[K.S_RW:K.S_RW + 3], rows)
 
     if noisy:
         built.prepare = make_prepare(built, noise, 3, fill)
