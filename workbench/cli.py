@@ -312,22 +312,42 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv=None) -> int:
     """Entry point of the ``workbench`` console script; returns the exit status."""
+    import warnings
+
+    from workbench.errors import Diverged, StabilityWarning, Terminated, sigterm_raises
+
+    def one_line(message, category, filename, lineno, file=None, line=None):
+        if issubclass(category, StabilityWarning):
+            print(f"warning: {message}", file=sys.stderr)
+        else:
+            _show(message, category, filename, lineno, file, line)
+
+    _show, warnings.showwarning = warnings.showwarning, one_line
     try:
         parser = build_parser()
         args = parser.parse_args(argv)
         if args.command is None:
             parser.print_help()
             return 2
-        status = args.func(args)
+        with sigterm_raises():  # SIGTERM unwinds like Ctrl-C: logs are finalised on the way out
+            status = args.func(args)
     except WorkbenchError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
+    except Diverged as exc:
+        print(f"error: {exc}" + (f" (log kept: {exc.log})" if exc.log else ""), file=sys.stderr)
+        return 1
     except KeyboardInterrupt:
         print("error: interrupted", file=sys.stderr)
         return 130
+    except Terminated:
+        print("error: terminated", file=sys.stderr)
+        return 143
     except BrokenPipeError:  # e.g. `workbench run … | head`: the reader left, not an error
         sys.stderr.close()
         return 0
+    finally:
+        warnings.showwarning = _show
     return 0 if status is None else int(status)
 
 

@@ -53,6 +53,7 @@ class Antenna(Section):
     initial_deg: PerAxis = (0.0, 0.0, 0.0)
     start_on_target: bool = False  # start pointed at the satellite (inverse kinematics at t=0)
     keyhole_elevation_deg: Annotated[float, Field(gt=45, le=90)] = 80.0
+    max_rate_deg_s: Positive = 3600.0  # an axis faster than this has diverged: the run stops
 
     @model_validator(mode="after")
     def _friction_levels(self):

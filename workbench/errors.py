@@ -11,3 +11,48 @@ class WorkbenchError(Exception):
 
 class ParameterError(WorkbenchError, ValueError):
     """A numeric parameter is out of its valid range; the message names the parameter."""
+
+
+class StabilityWarning(UserWarning):
+    """A configuration that will run but is numerically doubtful (e.g. a plant step above the
+    RK4 stability bound); the CLI prints it as one line ``warning: …``."""
+
+
+class Diverged(Exception):
+    """A run stopped because its state left the physical range (not a user mistake: exit 1).
+
+    ``t``: simulated time [s]; ``axis``: the axis name; ``reason``: what was out of range.
+    """
+
+    def __init__(self, t: float, axis: str, reason: str, log: str | None = None):
+        self.t, self.axis, self.reason, self.log = t, axis, reason, log
+        super().__init__(f"diverged at t={t:.6g} s (axis {axis}): {reason}")
+
+
+class Terminated(BaseException):
+    """SIGTERM, raised in the main thread like ``KeyboardInterrupt`` is for SIGINT (see
+    :func:`sigterm_raises`), so that ``finally`` blocks finalise what is being written."""
+
+
+def _raise_terminated(signum, frame):
+    raise Terminated()
+
+
+class sigterm_raises:
+    """Context manager: inside it, SIGTERM raises :class:`Terminated` in the main thread."""
+
+    def __enter__(self):
+        import signal
+        import threading
+
+        self._old = None
+        if threading.current_thread() is threading.main_thread():
+            self._old = signal.signal(signal.SIGTERM, _raise_terminated)
+        return self
+
+    def __exit__(self, *exc):
+        import signal
+
+        if self._old is not None:
+            signal.signal(signal.SIGTERM, self._old)
+        return False

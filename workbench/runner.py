@@ -35,12 +35,16 @@ from workbench import bus as B
 # A literal copy of the bus truth layout this file's compiled kernels were built with (see
 # workbench.bus.check_layout): editing it is what makes numba recompile them.
 B.check_layout("workbench.runner", (0, 1, 4, 7, 10, 13, 16, 19, 22, 25, 28, 31, 32))
-from workbench.errors import WorkbenchError
+from workbench.errors import Diverged, Terminated, WorkbenchError
 from workbench.inputs import open_loop_torque, read_torque_table
 from workbench.kinematics_nb import chain_frames, pack_dh, rpy_rotation
 from workbench.plant.siso import net_torque, pack_params, step_axis
 
 CHUNK_SECONDS = 10.0
+
+from workbench.plant.friction import LAWS as _LAWS  # noqa: E402
+
+_LAW_NAMES = {code: name for name, code in _LAWS.items()}
 
 
 @nb.njit(B.STEP_SIGNATURE, cache=True)
@@ -164,7 +168,8 @@ _F1, _F2, _I1 = nb.types.float64[::1], nb.types.float64[:, ::1], nb.types.int64[
 _SLOT = (B.STEP_FUNCTION, _F1, _I1, _F1, nb.types.int64)
 _CHUNK_SIGNATURE = nb.types.int64(
     nb.types.int64, nb.types.int64, nb.types.float64, nb.types.int64, _F2, _F1, nb.types.boolean,
-    _F1, _F2, *(_SLOT * (MAX_SENSORS + 3)), _F2, nb.types.int64, _F1, nb.types.int64, _F2, _F1)
+    _F1, _F2, *(_SLOT * (MAX_SENSORS + 3)), _F2, nb.types.int64, _F1, nb.types.int64, _F2, _F1,
+    _F1, _I1)
 
 
 @nb.njit(_CHUNK_SIGNATURE, cache=True)
@@ -174,8 +179,12 @@ def run_chunk(k0, n, dt, law, pp, x, coupling, dh, exo,
               est_step, est_f, est_i, est_s, est_every,
               trk_step, trk_f, trk_i, trk_s, trk_every,
               ctrl_step, ctrl_f, ctrl_i, ctrl_s, ctrl_every,
-              ring, latency, bus, rec_every, rec, pointing):
+              ring, latency, bus, rec_every, rec, pointing, rate_limit, status):
     """Advance ``n`` plant steps from global step ``k0``; returns the number of record rows.
+
+    Divergence: when a step leaves an axis with a non-finite state or a rate beyond
+    ``rate_limit[axis]``, the loop stops after recording that step (if it is a log tick) and sets
+    ``status = [k, axis]`` (``status[0] = -1`` otherwise).
 
     ``x = [q(3), qd(3)]`` and ``ring`` (controller-output delay line) are updated in place.
     ``pointing = [line of sight (world, 3), boresight (dish frame, 3)]``: on log ticks the true
@@ -255,6 +264,10 @@ def run_chunk(k0, n, dt, law, pp, x, coupling, dh, exo,
             for j in range(bus.shape[0]):
                 rec[row, j] = bus[j]
             row += 1
+        for a in range(3):  # NaN fails both comparisons
+            if not (abs(x[3 + a]) <= rate_limit[a] and abs(x[a]) < math.inf):
+                status[0], status[1] = k, a
+                return row
     return row
 
 
@@ -332,11 +345,31 @@ def build_plant(cfg) -> Plant:
                               width=a.friction_width_rad_s,
                               tau_max=np.inf if a.torque_limit_nm is None else a.torque_limit_nm,
                               law=a.friction)
+    _check_step(params[0], law, 1.0 / cfg.rates.plant_hz, cfg.rates.plant_hz)
     dh = DHParams.paper(d1=a.d1_m)
     dh_array = pack_dh(dh)
     bs = np.asarray(a.boresight, dtype=float)
     return Plant(params[0], law, dh, dh_array, bs / np.linalg.norm(bs),
                  a.base_coupling, np.radians(a.initial_deg))
+
+
+def _check_step(params, law, dt, plant_hz) -> None:
+    """Warn (before the run) when the plant step exceeds RK4's stability bound on an axis."""
+    import warnings
+
+    from workbench import AXES
+    from workbench.errors import StabilityWarning
+    from workbench.plant.siso import stable_step, stiffness
+
+    bound = stable_step(params, law)
+    worst = int(np.argmin(bound))
+    if dt > bound[worst]:
+        lam = stiffness(params, law)[worst]
+        warnings.warn(StabilityWarning(
+            f"rates.plant_hz = {plant_hz:g}: the step {dt:g} s exceeds the RK4 stability bound "
+            f"{bound[worst]:.3g} s of the {AXES[worst]} axis (stiffness (b + friction slope)/J = "
+            f"{lam:.4g} 1/s with antenna.friction = {_LAW_NAMES[law]!r}); use plant_hz >= "
+            f"{math.ceil(1.0 / bound[worst]):d} or a wider friction_width_rad_s"), stacklevel=3)
 
 
 def _build_slot(cfg_section, registry, ctx, name) -> Built:
@@ -406,8 +439,11 @@ def simulate(scenario, log_path=None, *, keep: bool = True, overwrite: bool = Fa
     return _run_batch([scenario], [log_path], keep=keep, overwrite=overwrite)[0]
 
 
-def simulate_many(scenarios) -> list[dict]:
+def simulate_many(scenarios) -> list:
     """The KPIs of several scenarios (no logs), in order: the batch kernel of sweeps.
+
+    Each entry is the run's KPI dict, or the :class:`~workbench.errors.Diverged` exception of a
+    run that diverged (the others go on).
 
     Scenarios that differ only in what the signal flow does with its inputs — controller,
     estimator, tracking, antenna (plant) parameters — but share the seed, duration, rates,
@@ -422,7 +458,7 @@ def simulate_many(scenarios) -> list[dict]:
     for members in groups.values():
         results = _run_batch([scenarios[n] for n in members], [None] * len(members), keep=False)
         for n, r in zip(members, results):
-            out[n] = r.kpis
+            out[n] = r if isinstance(r, Diverged) else r.kpis
     return out
 
 
@@ -453,7 +489,8 @@ def _run_batch(scenarios, log_paths, *, keep: bool, overwrite: bool = False) -> 
     motion = veh.build(cfg.vehicle, rng_for(cfg.seed, "vehicle"), base_dir=lead.base_dir)
     table = read_torque_table(Path(lead.base_dir) / cfg.input.file) \
         if cfg.input.kind == "recorded" else None
-    runs = []
+    runs: list[_Run] = []
+    failure = None
     try:
         for sc, log in zip(scenarios, log_paths):
             runs.append(_Run(sc, motion, log, keep=keep, overwrite=overwrite))
@@ -470,12 +507,23 @@ def _run_batch(scenarios, log_paths, *, keep: bool, overwrite: bool = False) -> 
             # (ω(t_k+1) − ω(t_k))/dt, keeps the coupling second-order accurate (α(t_k) would lag
             # half a step and bias the axis drift by O(dt)).
             exo[:, 15:18] = np.diff(vs.omega_body, axis=0) / dt
+            for run in runs:  # the first run draws the noise (even once it has stopped)
+                run.prepare(k0, n, runs[0] if run is not runs[0] else None)
             for run in runs:
-                run.advance(k0, n, dt, exo, runs[0] if run is not runs[0] else None)
-        results = [run.finish(time.perf_counter() - wall0) for run in runs]
+                if run.failure is None:
+                    try:
+                        run.advance(k0, n, dt, exo)
+                    except Diverged as exc:
+                        if len(runs) == 1:
+                            raise
+                        run.failure = exc  # a batch goes on without it
+        results = [run.failure or run.finish(time.perf_counter() - wall0) for run in runs]
+    except BaseException as exc:
+        failure = exc
+        raise
     finally:
         for run in runs:
-            run.close()
+            run.close(failure or run.failure)
     return results
 
 
@@ -517,21 +565,31 @@ class _Run:
         self.parts, self.errors, self.taus, self.times, self.txs = [], [], [], [], []
         self.est_errors: dict = {}
         self.mute = MuteLogic(**cfg.compliance.model_dump())
+        self.rate_limit = np.full(3, np.radians(cfg.antenna.max_rate_deg_s))
+        self.status = np.full(2, -1, dtype=np.int64)
+        self.t_done = 0.0
+        self.failure: Diverged | None = None
 
-    def advance(self, k0: int, n: int, dt: float, exo: np.ndarray, like=None) -> None:
-        """Run ``n`` plant steps from ``k0``; ``like``: a run of the same realisation that has
-        just advanced over this chunk (its sensor noise is copied, not drawn again)."""
-        comps, plant = self.components, self.plant
-        for j, c in enumerate(comps):
+    def prepare(self, k0: int, n: int, like=None) -> None:
+        """The components' per-chunk preparation (sensor noise) for ``n`` steps from ``k0``;
+        ``like``: a run of the same realisation that has just prepared this chunk (its sensor
+        noise is copied, not drawn again)."""
+        for j, c in enumerate(self.components):
             if c.prepare is not None:
                 if like is not None and j < MAX_SENSORS:
                     c.prepare(k0, n, like.components[j])
                 else:
                     c.prepare(k0, n)
+
+    def advance(self, k0: int, n: int, dt: float, exo: np.ndarray) -> None:
+        """Run ``n`` plant steps from ``k0`` (after :meth:`prepare`)."""
+        comps, plant = self.components, self.plant
         slots = [a for c in comps for a in (_resolved(c.step), c.f, c.i, c.s, c.every)]
+        status = self.status
+        status[0] = -1
         rows = run_chunk(k0, n, dt, plant.law, plant.params, self.x, plant.coupling,
                          plant.dh_array, exo, *slots, self.ring, self.ctrl.latency, self.bus,
-                         self.rec_every, self.rec, self.pointing)
+                         self.rec_every, self.rec, self.pointing, self.rate_limit, status)
         # A view of the reused record buffer: only what is kept past this chunk is copied.
         rows_ = self.rec[:rows].copy() if self.keep else self.rec[:rows]
         part = {"bus": rows_, "boresight": rows_[:, B.BORESIGHT:B.BORESIGHT + 3],
@@ -550,6 +608,16 @@ class _Run:
             write_part(self.recorder, part, self.layout, plant, self.frames_every, self.los)
         if self.keep:
             self.parts.append(part)
+        self.t_done = (k0 + n) * dt
+        if status[0] >= 0:
+            from workbench import AXES
+
+            a, t = int(status[1]), float(status[0] * dt)
+            why = ("a non-finite state" if not np.all(np.isfinite(self.x[[a, 3 + a]])) else
+                   f"|rate| {np.degrees(abs(self.x[3 + a])):.4g} deg/s > antenna.max_rate_deg_s "
+                   f"= {np.degrees(self.rate_limit[a]):g}")
+            self.t_done = t
+            raise Diverged(t, AXES[a], why, str(self.log_path) if self.log_path else None)
 
     def finish(self, wall: float) -> Result:
         from workbench.kpi import run_kpis
@@ -569,8 +637,22 @@ class _Run:
                        str(self.log_path) if self.log_path else None, wall, self.keep, self.los,
                        self.plant.dh)
 
-    def close(self) -> None:
+    def close(self, failure: BaseException | None = None) -> None:
+        """Finalise the log; after a ``failure`` it is marked incomplete, with why and when."""
         if self.recorder is not None:
+            if failure is not None:
+                from workbench.log.recorder import STATUS_INCOMPLETE
+
+                if isinstance(failure, Diverged):
+                    reason = str(failure)
+                else:
+                    what = {KeyboardInterrupt: "interrupted (SIGINT)",
+                            Terminated: "terminated (SIGTERM)"}.get(type(failure),
+                                                                   f"{type(failure).__name__}: "
+                                                                   f"{failure}")
+                    reason = f"{what} at t={self.t_done:g} s"
+                self.recorder.set_status(STATUS_INCOMPLETE, reason)
+                self.recorder.set_metadata("stop", {"t_s": repr(float(self.t_done)), "reason": reason})
             self.recorder.close()
 
 

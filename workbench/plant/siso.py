@@ -33,6 +33,7 @@ from workbench.plant.friction import (
     DEFAULT_LAW,
     DEFAULT_WIDTH,
     STRIBECK,
+    TANH,
     has_stiction,
     kinetic_friction,
     law_code,
@@ -337,3 +338,33 @@ def simulate_siso(tau, dt, J, b, T, friction=DEFAULT_LAW, q0=0.0, qd0=0.0, *, T_
     if not batched:
         return q_out[0], v_out[0]
     return q_out, v_out
+
+
+RK4_REAL_STABILITY = 2.785293563405282
+"""Where the classical RK4's stability region crosses the negative real axis: ``|λ·dt|`` at
+which ``|1 + z + z²/2 + z³/6 + z⁴/24| = 1`` for real ``z = λ·dt < 0``."""
+
+
+def stiffness(params: np.ndarray, law: int) -> np.ndarray:
+    """Per axis, the largest ``|λ|`` [1/s] of the axis ODE's linearisation in velocity.
+
+    ``J·v̇ = τ − b·v − T·f(v)``: the viscous term gives ``b/J``; ``tanh`` adds its slope at rest,
+    ``T_c/width``; ``stribeck`` adds the steepest slope of its decay from ``T_s`` to ``T_c``,
+    ``√2·e^{-1/2}·(T_s − T_c)/v_s``. ``sign`` and ``stick-slip`` add nothing while sliding (their
+    switch is an event, located or not, never a stiff term).
+    """
+    p = np.asarray(params, dtype=float).reshape(-1, N_PARAMS)
+    slope = np.zeros(p.shape[0])
+    if law == TANH:
+        slope = p[:, P_TC] / p[:, P_WIDTH]
+    elif law == STRIBECK:
+        slope = math.sqrt(2.0) * math.exp(-0.5) * (p[:, P_TS] - p[:, P_TC]) / p[:, P_WIDTH]
+    return (p[:, P_B] + slope) / p[:, P_J]
+
+
+def stable_step(params: np.ndarray, law: int) -> np.ndarray:
+    """Per axis, the largest step [s] for which RK4 is stable on :func:`stiffness` (``inf``: no
+    bound)."""
+    lam = stiffness(params, law)
+    with np.errstate(divide="ignore"):
+        return np.where(lam > 0, RK4_REAL_STABILITY / np.where(lam > 0, lam, 1.0), np.inf)
