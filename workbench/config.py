@@ -21,6 +21,7 @@ from pydantic import Field, ValidationError, create_model, model_validator
 from workbench.errors import WorkbenchError
 from workbench.registry import CONTROLLERS, ESTIMATORS, SENSORS
 from workbench.schema import NonNegative, Positive, Section
+from workbench.sensors.faults import Fault
 from workbench.tracking import Tracking
 from workbench.vehicle import StaticVehicle, VehicleConfig
 
@@ -197,6 +198,7 @@ def _scenario_model(*_versions) -> type[Section]:
         compliance=(Compliance, Compliance()),
         scoring=(Scoring, Scoring()),
         log=(Log, Log()),
+        faults=(list[Fault], []),
     )
 
 

@@ -168,7 +168,7 @@ _F1, _F2, _I1 = nb.types.float64[::1], nb.types.float64[:, ::1], nb.types.int64[
 _SLOT = (B.STEP_FUNCTION, _F1, _I1, _F1, nb.types.int64)
 _CHUNK_SIGNATURE = nb.types.int64(
     nb.types.int64, nb.types.int64, nb.types.float64, nb.types.int64, _F2, _F1, nb.types.boolean,
-    _F1, _F2, *(_SLOT * (MAX_SENSORS + 3)), _F2, nb.types.int64, _F1, nb.types.int64, _F2, _F1,
+    _F1, _F2, *(_SLOT * (MAX_SENSORS + 4)), _F2, nb.types.int64, _F1, nb.types.int64, _F2, _F1,
     _F1, _I1)
 
 
@@ -176,6 +176,7 @@ _CHUNK_SIGNATURE = nb.types.int64(
 def run_chunk(k0, n, dt, law, pp, x, coupling, dh, exo,
               s0_step, s0_f, s0_i, s0_s, s0_every, s1_step, s1_f, s1_i, s1_s, s1_every,
               s2_step, s2_f, s2_i, s2_s, s2_every, s3_step, s3_f, s3_i, s3_s, s3_every,
+              flt_step, flt_f, flt_i, flt_s, flt_every,
               est_step, est_f, est_i, est_s, est_every,
               trk_step, trk_f, trk_i, trk_s, trk_every,
               ctrl_step, ctrl_f, ctrl_i, ctrl_s, ctrl_every,
@@ -190,7 +191,8 @@ def run_chunk(k0, n, dt, law, pp, x, coupling, dh, exo,
     ``pointing = [line of sight (world, 3), boresight (dish frame, 3)]``: on log ticks the true
     boresight and pointing error are computed here (no per-chunk numpy kinematics).
     ``exo[i] = [vehicle rpy(3), omega(3), alpha(3), open-loop torque(3), linear accel(3),
-    mean alpha over the step(3)]`` at step ``k0 + i``. Sensor slots run in order 0..3 (the sensors of a scenario, then empty ones).
+    mean alpha over the step(3)]`` at step ``k0 + i``. Sensor slots run in order 0..3 (the sensors of a scenario, then empty ones), then
+    the fault slot (:mod:`workbench.sensors.faults`) on what they wrote.
     """
     nring = ring.shape[0]
     row = 0
@@ -199,6 +201,7 @@ def run_chunk(k0, n, dt, law, pp, x, coupling, dh, exo,
     n0, n1, n2, n3 = _due(k0, s0_every), _due(k0, s1_every), _due(k0, s2_every), _due(k0, s3_every)
     ne, nt, nc, nr = _due(k0, est_every), _due(k0, trk_every), _due(k0, ctrl_every), \
         _due(k0, rec_every)
+    nf = _due(k0, flt_every)
     slot = k0 % nring  # the ring entry written at step k; the one read is `latency` behind
     for i in range(n):
         k = k0 + i
@@ -222,6 +225,9 @@ def run_chunk(k0, n, dt, law, pp, x, coupling, dh, exo,
         if k == n3:
             s3_step(s3_f, s3_i, s3_s, bus, k)
             n3 += s3_every
+        if k == nf:  # sensor faults, on what the sensors have just written
+            flt_step(flt_f, flt_i, flt_s, bus, k)
+            nf += flt_every
         if k == ne:
             est_step(est_f, est_i, est_s, bus, k)
             ne += est_every
@@ -318,6 +324,7 @@ class Result:
     kpis: dict
     log: str | None = None
     wall_seconds: float = 0.0
+    transmit: np.ndarray | None = None  # the terminal's transmit state (1 on, 0 muted)
 
 
 @dataclass
@@ -384,8 +391,8 @@ def _build_slot(cfg_section, registry, ctx, name) -> Built:
 def build_components(scenario):
     """Plant, bus layout, build context and the loop's components, in slot order.
 
-    Returns ``(plant, layout, ctx, [sensor 0..3, estimator, tracker, controller])``; empty slots are
-    :data:`EMPTY`. The bus layout depends only on the scenario, so a log's bus is rebuilt exactly.
+    Returns ``(plant, layout, ctx, [sensor 0..3, faults, estimator, tracker, controller])``; empty
+    slots are :data:`EMPTY`. The bus layout depends only on the scenario, so a log's bus is rebuilt exactly.
     """
     from workbench.registry import CONTROLLERS, ESTIMATORS, SENSORS
 
@@ -398,6 +405,9 @@ def build_components(scenario):
     if len(sensors) > MAX_SENSORS:
         raise WorkbenchError(f"sensors: at most {MAX_SENSORS} sensors, got {len(sensors)}")
     sensors += [EMPTY] * (MAX_SENSORS - len(sensors))
+    from workbench.sensors.faults import build_faults
+
+    faults = build_faults(cfg.faults, ctx, cfg.sensors) or EMPTY
     est = _build_slot(cfg.estimator, ESTIMATORS, ctx, "estimator")
     trk = EMPTY
     if cfg.tracking is not None:
@@ -410,7 +420,7 @@ def build_components(scenario):
             installed = veh.build(cfg.vehicle, ctx.rng("vehicle")).sample(np.zeros(1)).rpy[0]
         trk = build_tracker(cfg.tracking, ctx, line_of_sight(cfg), installed)
     ctrl = _build_slot(cfg.controller, CONTROLLERS, ctx, "controller")
-    return plant, layout, ctx, sensors + [est, trk, ctrl]
+    return plant, layout, ctx, sensors + [faults, est, trk, ctrl]
 
 
 def line_of_sight(cfg) -> np.ndarray:
@@ -687,17 +697,18 @@ def _result(parts, layout, kpis, log, wall, keep, los, dh) -> Result:
         from workbench import kinematics as kin
 
         rows = np.concatenate([p["bus"] for p in parts])
-        cat = {k: np.concatenate([p[k] for p in parts]) for k in ("boresight", "pointing_error")}
+        cat = {k: np.concatenate([p[k] for p in parts])
+               for k in ("boresight", "pointing_error", "tx")}
         R = kin.total_transform(rows[:, B.Q:B.Q + 3], rows[:, B.VEH_RPY:B.VEH_RPY + 3], dh)
         cat["dish_quat"] = Rotation.from_matrix(R[..., :3, :3]).as_quat(scalar_first=True)
     else:
         rows = np.empty((0, layout.size))
         cat = {"boresight": np.empty((0, 3)), "pointing_error": np.empty(0),
-               "dish_quat": np.empty((0, 4))}
+               "dish_quat": np.empty((0, 4)), "tx": np.empty(0)}
     sig = {s.name: rows[:, s.slice] for s in layout.slots}
     return Result(t=rows[:, B.TIME], q=sig["q"], qd=sig["qd"], tau=sig["tau"], q_ref=sig["q_ref"],
                   vehicle_rpy=sig["vehicle_rpy"], dish_quat=cat["dish_quat"],
                   boresight=cat["boresight"],
                   line_of_sight=np.broadcast_to(los, cat["boresight"].shape),
                   pointing_error=cat["pointing_error"],
-                  signals=sig, kpis=kpis, log=log, wall_seconds=wall)
+                  signals=sig, kpis=kpis, log=log, wall_seconds=wall, transmit=cat["tx"])
