@@ -385,12 +385,51 @@ def machine_info() -> dict:
     return info
 
 
+def peak_rss_of_run(scenario_path, duration_s: float, log_path) -> tuple[float, float]:
+    """``workbench run`` of ``scenario_path`` for ``duration_s`` with its full log, in a child
+    process: (peak resident memory [MiB], wall seconds)."""
+    cmd = [sys.executable, "-m", "workbench.cli", "run", str(scenario_path), "--set",
+           f"duration_s={duration_s!r}", "--out", str(log_path), "--force"]
+    t0 = time.perf_counter()
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    _, status, usage = os.wait4(proc.pid, 0)
+    wall = time.perf_counter() - t0
+    proc.returncode = os.waitstatus_to_exitcode(status)
+    if proc.returncode != 0:
+        raise WorkbenchError(f"memory run failed: {proc.stderr.read().decode().strip()}")
+    return usage.ru_maxrss / 1024.0, wall  # ru_maxrss is in KiB on Linux
+
+
+@entry("memory_1h_logged", "peak resident memory of a 1 h closed-loop run at 1 kHz, fully "
+       "logged (streamed)")
+def _bench_memory(ctx: Context) -> list[Result]:
+    """Peak RSS of ``ship_tracking`` closed loop with every topic logged: one hour (quick: five
+    minutes), against the same run for one minute as the baseline — a streaming run grows only by
+    the per-sample KPI inputs (about 0.15 MB per simulated second), not by the log."""
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1]
+    scenario = root / "scenarios" / "ship_tracking.toml"
+    long_s = 300.0 if ctx.quick else 3600.0
+    with tempfile.TemporaryDirectory(prefix="wb-mem-") as tmp:
+        short_mb, _ = peak_rss_of_run(scenario, 60.0, Path(tmp) / "short.mcap")
+        long_mb, wall = peak_rss_of_run(scenario, long_s, Path(tmp) / "long.mcap")
+        size = (Path(tmp) / "long.mcap").stat().st_size / 1e6
+    label = "1h" if not ctx.quick else "5min"
+    return [
+        Result("memory_1min_logged_peak_rss", short_mb, "MiB"),
+        _with_target(Result(f"memory_{label}_logged_peak_rss", long_mb, "MiB"), "<=", 2048.0),
+        Result(f"memory_{label}_logged_log_size", size, "MB"),
+        Result(f"memory_{label}_logged_wall", wall, "s"),
+    ]
+
+
 # --------------------------------------------------------------------------------------------
 # Machine normalisation: a fixed workload timed in the same run.
 
 LOWER_IS_BETTER = {"s"}
 """Units of figures where smaller is faster; every other speed unit is a rate or a speed-up."""
-NOT_SPEED = {"MB/min", "MB"}
+NOT_SPEED = {"MB/min", "MB", "MiB"}
 """Units that are not speeds (sizes): reported, never normalised or compared."""
 
 
@@ -513,8 +552,8 @@ def _fmt(value: float, unit: str) -> str:
         return f"{value:.1f}x"
     if unit == "samples/s":
         return f"{value:.3e} samples/s"
-    if unit == "MB/min":
-        return f"{value:.1f} MB/min"
+    if unit in ("MB/min", "MB", "MiB"):
+        return f"{value:.1f} {unit}"
     return f"{value:.3e} {unit}"
 
 
