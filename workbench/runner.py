@@ -600,6 +600,7 @@ class _Run:
         rows = run_chunk(k0, n, dt, plant.law, plant.params, self.x, plant.coupling,
                          plant.dh_array, exo, *slots, self.ring, self.ctrl.latency, self.bus,
                          self.rec_every, self.rec, self.pointing, self.rate_limit, status)
+        self.t_done = (k0 + n) * dt  # simulated so far (the log follows once this part is written)
         # A view of the reused record buffer: only what is kept past this chunk is copied.
         rows_ = self.rec[:rows].copy() if self.keep else self.rec[:rows]
         part = {"bus": rows_, "boresight": rows_[:, B.BORESIGHT:B.BORESIGHT + 3],
@@ -618,7 +619,6 @@ class _Run:
             write_part(self.recorder, part, self.layout, plant, self.frames_every, self.los)
         if self.keep:
             self.parts.append(part)
-        self.t_done = (k0 + n) * dt
         if status[0] >= 0:
             from workbench import AXES
 
