@@ -186,7 +186,7 @@ def test_compare_errors_name_the_file(tmp_path, two_logs):
         logcompare.main([str(two_logs[0][0]), str(missing)])
     junk = tmp_path / "junk.mcap"
     junk.write_text("not a log\n")
-    with pytest.raises(WorkbenchError, match="junk.mcap: not a complete MCAP"):
+    with pytest.raises(WorkbenchError, match="junk.mcap: not an MCAP file"):
         logcompare.main([str(junk)])
     from workbench.log import Recorder
 

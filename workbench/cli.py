@@ -94,7 +94,7 @@ def _cmd_info(args):
 
     from workbench.log import format_info, info
 
-    d = info(args.log)
+    d = info(args.log, recover=args.recover)
     print(json.dumps(d, indent=2, default=str) if args.json else format_info(d))
     return 0
 
@@ -108,7 +108,8 @@ def _cmd_view(args):
 def _cmd_replay(args):
     from workbench.replay import main
 
-    return main(args.log, args.estimator, fmt=args.format, as_json=args.json, sets=args.set)
+    return main(args.log, args.estimator, fmt=args.format, as_json=args.json, sets=args.set,
+                recover=args.recover)
 
 
 def _cmd_compare_estimators(args):
@@ -207,6 +208,9 @@ def build_parser() -> argparse.ArgumentParser:
                        "scenario name, seed and KPIs.")
     p.add_argument("log", help="MCAP file")
     p.add_argument("--json", action="store_true", help="print as JSON")
+    p.add_argument("--recover", action="store_true",
+                   help="on a damaged log (truncated, corrupt chunk, no summary), summarise the "
+                   "messages before the damage and say where it starts")
     p.set_defaults(func=_cmd_info)
 
     p = sub.add_parser("view", help="open logs in the rerun viewer with a ready layout",
@@ -229,6 +233,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--set", action="append", metavar="PARAM=VALUE",
                    help="override an estimator parameter (repeatable)")
     p.add_argument("--json", action="store_true", help="print the figures as JSON")
+    p.add_argument("--recover", action="store_true",
+                   help="on a damaged log or CSV, replay the samples before the damage (and say "
+                   "how many were recovered and where the damage starts)")
     p.set_defaults(func=_cmd_replay)
 
     p = sub.add_parser("compare-estimators", help="several estimators on the same sensor data",

@@ -4,7 +4,10 @@ A scenario (``scenarios/*.toml``) describes a whole run. Its schema is assembled
 sections each component declares next to its code (:mod:`workbench.vehicle`, the component
 registries of :mod:`workbench.registry`), plus the sections below. Everything is validated
 strictly: an unknown key, a wrong type or an out-of-range value is one line
-``error: scenarios/x.toml: vehicle.roll_amp_deg: …`` and exit status 2.
+``error: scenarios/x.toml: vehicle.roll_amp_deg: …`` and exit status 2. So, at load time, are the
+checks that need the whole scenario: every update rate a whole fraction of the plant rate, at
+least one plant step, at most four sensors (:func:`validate`), and every referenced file present
+(:func:`check_files`).
 """
 
 from __future__ import annotations
@@ -16,7 +19,7 @@ from pathlib import Path
 from typing import Annotated, Any, Literal, Optional, Union
 
 import numpy as np
-from pydantic import Field, ValidationError, create_model, model_validator
+from pydantic import BaseModel, Field, ValidationError, create_model, model_validator
 
 from workbench.errors import WorkbenchError
 from workbench.registry import CONTROLLERS, ESTIMATORS, SENSORS
@@ -85,7 +88,7 @@ class Satellite(Section):
 class Rates(Section):
     """The time base: the plant step; every other rate is a whole fraction of it."""
 
-    plant_hz: Positive = 1000.0
+    plant_hz: Annotated[float, Field(gt=0, le=1e6)] = 1000.0
 
 
 class Input(Section):
@@ -168,7 +171,7 @@ def _scenario_model(*_versions) -> type[Section]:
         def _check_components(self):
             found = [(field, getattr(self, field), reg) for field, reg in
                      (("estimator", ESTIMATORS), ("controller", CONTROLLERS))]
-            found += [(f"sensors.{n}", v, SENSORS) for n, v in (self.sensors or {}).items()]
+            found += [(_dotted(["sensors", n]), v, SENSORS) for n, v in (self.sensors or {}).items()]
             for where, value, reg in found:
                 if isinstance(value, dict):  # nothing registered yet: the name is unknown
                     try:
@@ -326,7 +329,7 @@ def _format_error(err: dict, data: dict, model) -> str:
             node = node[part]
         elif err["type"] == "missing" and part == err["loc"][-1]:
             path.append(str(part))
-    where = ".".join(path) or "(top level)"
+    where = _dotted(path) or "(top level)"
     registry = _component_registry(path)
     tag_error = err["type"] == "union_tag_invalid" or (
         err["type"] == "literal_error" and path and path[-1] == "type")
@@ -334,13 +337,17 @@ def _format_error(err: dict, data: dict, model) -> str:
         section = _get(data, path[:2] if path[0] == "sensors" else path[:1])
         name = section.get("type") if isinstance(section, dict) else None
         known = ", ".join(registry.names()) or "none registered yet"
-        key = ".".join(path[:2] if path[0] == "sensors" else path[:1])
+        key = _dotted(path[:2] if path[0] == "sensors" else path[:1])
         return f"{key}.type: unknown {registry.kind} {name!r} (known: {known})"
     if err["type"] == "extra_forbidden":
-        known = _known_keys(model, data, path[:-1])
-        guess = difflib.get_close_matches(path[-1], known, n=1)
-        hint = f" (did you mean {guess[0]!r}?)" if guess else ""
+        guess = _closest_key(model, data, path)
+        hint = f" (did you mean {guess!r}?)" if guess else ""
         return f"{where}: unknown key{hint}"
+    if err["type"] == "union_tag_not_found":  # a component or vehicle section without its tag
+        tag = str(err.get("ctx", {}).get("discriminator", "type")).strip("'\"")
+        choices = _tag_values(model, data, path)
+        known = f" (one of: {', '.join(choices)})" if choices else ""
+        return f"{where}.{tag}: required{known}"
     msg = err["msg"]
     if msg.startswith("Value error, "):
         msg = msg[len("Value error, "):]
@@ -348,6 +355,48 @@ def _format_error(err: dict, data: dict, model) -> str:
             not isinstance(err.get("input"), dict):
         msg = f"{msg} (got {err.get('input')!r})"
     return f"{where}: {msg}"
+
+
+def _closest_key(model, data, path) -> str | None:
+    """The valid key closest to the unknown ``path[-1]``: a sibling, else one a level down
+    (``design.rate_crossover_hz`` for ``rate_crosover_hz`` in a controller section)."""
+    known = _known_keys(model, data, path[:-1])
+    candidates = {k: k for k in known}
+    for key in known:
+        for sub in _known_keys(model, data, path[:-1] + [key]):
+            candidates.setdefault(sub, f"{key}.{sub}")  # a sibling of the same name wins
+    scored = [(difflib.SequenceMatcher(None, path[-1], leaf).ratio(), leaf in known, leaf)
+              for leaf in candidates]
+    best = max(scored, default=None)
+    return candidates[best[2]] if best and best[0] >= 0.6 else None
+
+
+def _tag_values(model, data, path) -> list[str]:
+    """The tag values a union section at ``path`` accepts (sensor types, vehicle profiles …)."""
+    registry = _component_registry(path)
+    if registry is not None:
+        return list(registry.names())
+    ann = model
+    for part in path:
+        members = [a for a in _flatten_union(ann) if hasattr(a, "model_fields")]
+        field = members[0].model_fields.get(part) if members else None
+        if field is None:
+            return []
+        ann = field.annotation
+    values = []
+    for member in _flatten_union(ann):
+        for f in getattr(member, "model_fields", {}).values():
+            if getattr(f.annotation, "__origin__", None) is Literal and len(f.annotation.__args__) == 1:
+                values += [str(v) for v in f.annotation.__args__]
+                break
+    return values
+
+
+def _dotted(parts, sep: str = ".") -> str:
+    """Key names joined for a message; a name that is not plain printable text is quoted, so
+    that an error stays one line whatever the file's keys hold."""
+    return sep.join(p if p.isprintable() and p.strip() == p and p else repr(p)
+                    for p in map(str, parts))
 
 
 def _component_registry(path):
@@ -375,7 +424,121 @@ def validate(data: dict, source: str = "<scenario>"):
         raise ConfigError(f"{source}: {_format_error(first, data, model)}") from None
     except WorkbenchError as exc:
         raise ConfigError(f"{source}: {exc}") from None
+    except (TypeError, ValueError, KeyError, AttributeError, RecursionError) as exc:
+        # a shape the schema's own validators did not expect (e.g. a table where a list belongs)
+        raise ConfigError(f"{source}: not a valid scenario ({type(exc).__name__}: {exc})") from None
+    _check_timing(scenario, data, source)
+    from workbench.runner import MAX_SENSORS  # the loop's sensor slots (checked at build too)
+
+    if len(scenario.sensors or {}) > MAX_SENSORS:
+        raise ConfigError(f"{source}: sensors: at most {MAX_SENSORS} sensors, got "
+                          f"{len(scenario.sensors)} ({_dotted(scenario.sensors, ', ')})")
     return scenario
+
+
+MAX_STEPS = 1e10
+"""The longest run a scenario may ask for, in plant steps (116 days at 1 kHz): a bound on a typo."""
+
+
+def _whole_fraction(rate_hz: float, plant_hz: float) -> bool:
+    """The test :func:`workbench.runner.every_from_rate` applies when a component is built."""
+    ratio = plant_hz / rate_hz
+    n = int(round(ratio))
+    return n >= 1 and abs(ratio - n) <= 1e-9 * ratio
+
+
+def _rate_fields(scenario):
+    """``(key path, value)`` of the update rate (``rate_hz``) of every section that runs in the
+    loop: ``sensors.<name>``, ``estimator``, ``tracking``, ``controller`` (the log's own below).
+
+    Only a section's own ``rate_hz`` is an update rate; a nested one (a fault's event rate, say)
+    may mean something else and is left to its component."""
+    sections = [(("sensors", str(n)), v) for n, v in (scenario.sensors or {}).items()]
+    sections += [((name,), getattr(scenario, name, None))
+                 for name in type(scenario).model_fields if name not in ("sensors", "log")]
+    for path, section in sections:
+        value = getattr(section, "rate_hz", None) if isinstance(section, BaseModel) else None
+        if isinstance(value, (int, float)) and not isinstance(value, bool):
+            yield path + ("rate_hz",), float(value)
+
+
+def _given(data, path) -> bool:
+    for part in path:
+        if not isinstance(data, dict) or part not in data:
+            return False
+        data = data[part]
+    return True
+
+
+def _check_timing(scenario, data: dict, source: str) -> None:
+    """Rates and the duration against the plant step, at load time so the error names the file.
+
+    Every update rate (a sensor's, the estimator's, the tracker's, the controller's, the log's)
+    must be a whole fraction of ``rates.plant_hz``, exactly as the components check when they are
+    built; the log's defaults are resolved the way the runner resolves them.
+    """
+    plant_hz = float(scenario.rates.plant_hz)
+
+    def fail(path, rate, what=""):
+        default = "" if _given(data, path) else " (the default)"
+        raise ConfigError(f"{source}: {_dotted(path)}: {rate:g} Hz{default} is not a whole "
+                          f"fraction of the plant rate {plant_hz:g} Hz (rates.plant_hz){what}")
+
+    if int(round(scenario.duration_s * plant_hz)) < 1:
+        raise ConfigError(f"{source}: duration_s: {scenario.duration_s:g} s is shorter than one "
+                          f"plant step ({1 / plant_hz:g} s at rates.plant_hz = {plant_hz:g} Hz)")
+    if scenario.duration_s * plant_hz > MAX_STEPS:
+        raise ConfigError(f"{source}: duration_s: {scenario.duration_s:g} s is "
+                          f"{scenario.duration_s * plant_hz:.3g} plant steps at {plant_hz:g} Hz "
+                          f"(at most {MAX_STEPS:.0e})")
+    for path, rate in _rate_fields(scenario):
+        if not _whole_fraction(rate, plant_hz):
+            fail(path, rate)
+    log_hz = scenario.log.rate_hz or min(plant_hz, 1000.0)
+    if not _whole_fraction(log_hz, plant_hz):
+        fail(("log", "rate_hz"), log_hz)
+    frames_hz = min(scenario.log.frames_rate_hz, log_hz)
+    if not _whole_fraction(frames_hz, plant_hz):
+        fail(("log", "frames_rate_hz"), frames_hz,
+             "" if frames_hz == scenario.log.frames_rate_hz else " (capped at log.rate_hz)")
+
+
+def _file_fields(node, path=()):
+    """``(key path, value)`` of every file a config refers to (keys named ``file`` / ``*_file``)."""
+    if isinstance(node, BaseModel):
+        if path == ("input",) and getattr(node, "kind", None) != "recorded":
+            return  # the file of an input that is not 'recorded' is never read
+        for name in type(node).model_fields:
+            value = getattr(node, name)
+            if (name == "file" or name.endswith("_file")) and isinstance(value, str):
+                yield path + (name,), value
+            else:
+                yield from _file_fields(value, path + (name,))
+    elif isinstance(node, dict):
+        for name, value in node.items():
+            yield from _file_fields(value, path + (str(name),))
+
+
+def check_files(scenario: "Scenario") -> None:
+    """Every file the scenario refers to exists (relative names: against the scenario's folder).
+
+    Raises
+    ------
+    ConfigError
+        ``<scenario file>: <key>: <resolved path>: no such file`` (or: is a directory).
+    """
+    source = str(scenario.path or f"<{scenario.name}>")
+    for path, value in _file_fields(scenario.config):
+        target = Path(scenario.base_dir) / value
+        key, shown = _dotted(path), _dotted([str(target)])
+        try:
+            exists, is_file = target.exists(), target.is_file()
+        except (OSError, ValueError):  # a name the OS cannot take (NUL, too long)
+            raise ConfigError(f"{source}: {key}: {value!r}: not a usable file name") from None
+        if not exists:
+            raise ConfigError(f"{source}: {key}: {shown}: no such file")
+        if not is_file:
+            raise ConfigError(f"{source}: {key}: {shown}: not a file")
 
 
 def read_toml(path: Path) -> dict:
@@ -384,12 +547,21 @@ def read_toml(path: Path) -> dict:
         text = path.read_text()
     except FileNotFoundError:
         raise ConfigError(f"{path}: no such scenario file") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise ConfigError(f"{path}: cannot read ({exc})") from None
+    except UnicodeDecodeError as exc:
+        raise ConfigError(f"{path}: not a text file (invalid UTF-8 at byte {exc.start})") from None
+    except IsADirectoryError:
+        raise ConfigError(f"{path}: is a directory, not a scenario file") from None
+    except OSError as exc:
+        raise ConfigError(f"{path}: cannot read ({exc.strerror or exc})") from None
     try:
-        return tomllib.loads(text)
+        data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(f"{path}: not valid TOML: {exc}") from None
+    except RecursionError:  # absurdly deep nesting ([[[[…)
+        raise ConfigError(f"{path}: not valid TOML: nested too deeply") from None
+    if not data:
+        raise ConfigError(f"{path}: empty scenario file (no keys; see scenarios/ for examples)")
+    return data
 
 
 class Scenario:
@@ -421,7 +593,10 @@ class Scenario:
     def with_overrides(self, overrides) -> "Scenario":
         """A new scenario with ``key.path=value`` overrides applied and re-validated."""
         data = apply_overrides(self.data, overrides)
-        return Scenario(validate(data, str(self.path or "<scenario>")), self.path, data)
+        scenario = Scenario(validate(data, str(self.path or "<scenario>")), self.path, data)
+        if self.path is not None:
+            check_files(scenario)
+        return scenario
 
 
 def load_scenario(path, overrides=()) -> Scenario:
@@ -436,7 +611,9 @@ def load_scenario(path, overrides=()) -> Scenario:
     """
     path = Path(path)
     data = apply_overrides(read_toml(path), overrides)
-    return Scenario(validate(data, str(path)), path, data)
+    scenario = Scenario(validate(data, str(path)), path, data)
+    check_files(scenario)
+    return scenario
 
 
 def scenario_from_dict(data: dict, name: str = "scenario", overrides=()) -> Scenario:

@@ -41,6 +41,10 @@ class ImuRecord:
         Reference orientation sensor-to-world, scalar first; rows of ``nan`` where lost.
     valid : (n,) bool or None
         Samples the error metrics count.
+    recovery : dict or None
+        Set when the record was read with ``recover=True`` from a damaged file: what was kept
+        (``rows`` or ``messages``) and where the damage starts (see :mod:`workbench.csvio`,
+        :func:`workbench.log.read_log`).
     """
 
     t: np.ndarray
@@ -48,14 +52,17 @@ class ImuRecord:
     accel: np.ndarray
     q_ref: np.ndarray | None = None
     valid: np.ndarray | None = None
+    recovery: dict | None = None
 
     def __len__(self) -> int:
         return len(self.t)
 
 
-def read_imu_csv(path) -> ImuRecord:
-    """Read an IMU CSV recording (see the module docstring for the format)."""
-    table = read_table(path, REQUIRED, OPTIONAL, time_column="t", allow_nan=QUAT)
+def read_imu_csv(path, *, recover: bool = False) -> ImuRecord:
+    """Read an IMU CSV recording (see the module docstring for the format).
+
+    ``recover``: keep the samples before the first damaged row (see :func:`read_table`)."""
+    table = read_table(path, REQUIRED, OPTIONAL, time_column="t", allow_nan=QUAT, recover=recover)
     present = [c for c in QUAT if c in table]
     if present and len(present) != 4:
         absent = next(c for c in QUAT if c not in table)
@@ -64,6 +71,17 @@ def read_imu_csv(path) -> ImuRecord:
     gyro = np.column_stack([table[c] for c in ("gx", "gy", "gz")])
     accel = np.column_stack([table[c] for c in ("ax", "ay", "az")])
     q_ref = np.column_stack([table[c] for c in QUAT]) if present else None
+    if present and not np.all(np.isnan(q_ref) == np.isnan(q_ref[:, :1])):
+        row = int(np.argmax(np.any(np.isnan(q_ref) != np.isnan(q_ref[:, :1]), axis=1)))
+        raise WorkbenchError(f"{path}: data row {row + 1}: the reference quaternion is partly nan "
+                             f"(all of qw, qx, qy, qz or none)")
+    if present:
+        norms = np.linalg.norm(q_ref, axis=1)
+        bad = np.isfinite(norms) & (np.abs(norms - 1) > 1e-2)
+        if np.any(bad):
+            row = int(np.argmax(bad))
+            raise WorkbenchError(f"{path}: data row {row + 1}: the reference quaternion is not a "
+                                 f"unit quaternion (norm {norms[row]:.6g})")
     valid = None
     if "valid" in table:
         v = table["valid"]
@@ -71,6 +89,6 @@ def read_imu_csv(path) -> ImuRecord:
         if np.any(bad):
             row = int(np.argmax(bad))
             raise WorkbenchError(f"{path}: data row {row + 1}, column 'valid': expected 0 or 1 "
-                                 f"(got {v[row]!r})")
+                                 f"(got {float(v[row])!r})")
         valid = v == 1
-    return ImuRecord(table["t"], gyro, accel, q_ref, valid)
+    return ImuRecord(table["t"], gyro, accel, q_ref, valid, table.recovery)

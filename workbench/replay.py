@@ -32,53 +32,94 @@ from workbench.errors import WorkbenchError
 FORMATS = ("csv", "ros2", "workbench")
 
 
-def sniff_format(path: Path) -> str:
-    """``csv``, ``ros2`` or ``workbench`` from the file's first bytes and, for MCAP, its schemas."""
+def sniff_format(path: Path, recover: bool = False) -> str:
+    """``csv``, ``ros2`` or ``workbench`` from the file's first bytes and, for MCAP, its schemas.
+
+    A damaged MCAP file is a :class:`~workbench.log.scan.DamagedLog` error, unless ``recover``
+    (then the schemas come from the records before the damage)."""
+    from workbench.log.scan import MAGIC
+
     try:
         with open(path, "rb") as fh:
-            head = fh.read(8)
+            head = fh.read(len(MAGIC))
     except FileNotFoundError:
         raise WorkbenchError(f"{path}: no such file") from None
+    except IsADirectoryError:
+        raise WorkbenchError(f"{path}: is a directory, not a log") from None
     except OSError as exc:
         raise WorkbenchError(f"{path}: cannot read ({exc.strerror or exc})") from None
-    if head.startswith(b"\x89MCAP"):
-        from mcap.reader import make_reader
+    if head[:1] == MAGIC[:1] and MAGIC.startswith(head):
+        from workbench.log.reader import schema_names
 
-        try:
-            with open(path, "rb") as fh:
-                summary = make_reader(fh).get_summary()
-        except Exception as exc:  # noqa: BLE001 - any reader failure is a damaged file here
-            raise WorkbenchError(f"{path}: not a readable MCAP file ({exc})") from None
-        schemas = {s.name for s in (summary.schemas.values() if summary else [])}
-        if "sensor_msgs/msg/Imu" in schemas:
+        if "sensor_msgs/msg/Imu" in schema_names(path, recover=recover):
             return "ros2"
         return "workbench"
+    if Path(path).suffix.lower() == ".mcap":  # named like a log but not one: say that
+        from workbench.log.scan import check
+
+        check(path)
     return "csv"
 
 
-def read_ros2_imu(path: Path, topic: str | None = None):
-    """The ``sensor_msgs/msg/Imu`` messages of a ROS 2 bag as an :class:`~workbench.imu.ImuRecord`."""
+def _ros2_messages(path: Path, recover: bool):
+    """``(schema name, topic, log time, decoded message)`` of a ROS 2 bag, and the recovery
+    (None unless ``recover`` read a damaged bag up to its damage)."""
     from mcap.reader import make_reader
     from mcap_ros2.decoder import DecoderFactory
 
-    from workbench.imu import ImuRecord
+    from workbench.log.reader import _recovery
+    from workbench.log.scan import DamagedLog, check, scan
 
-    rows = []
+    try:
+        check(path)
+    except DamagedLog as exc:
+        if not recover:
+            raise
+        found = scan(path)
+        factory, out = DecoderFactory(), []
+        for cid, (times, datas) in found.messages.items():
+            channel = found.channels[cid]
+            schema = found.schemas.get(channel.schema_id)
+            if schema is None or schema.name != "sensor_msgs/msg/Imu":
+                continue
+            decode = factory.decoder_for(channel.message_encoding, schema)
+            if decode is None:
+                continue
+            out += [(schema.name, channel.topic, t, decode(d)) for t, d in zip(times, datas)]
+        return out, _recovery(found, exc)
     with open(path, "rb") as fh:
         reader = make_reader(fh, decoder_factories=[DecoderFactory()])
-        try:
-            for schema, channel, message, msg in reader.iter_decoded_messages():
-                if schema.name != "sensor_msgs/msg/Imu" or (topic and channel.topic != topic):
-                    continue
-                stamp = msg.header.stamp
-                t = stamp.sec + stamp.nanosec * 1e-9 if (stamp.sec or stamp.nanosec) \
-                    else message.log_time * 1e-9
-                o, w, a = msg.orientation, msg.angular_velocity, msg.linear_acceleration
-                known = len(msg.orientation_covariance) == 0 or msg.orientation_covariance[0] >= 0
-                q = (o.w, o.x, o.y, o.z) if known else (np.nan,) * 4
-                rows.append((t, w.x, w.y, w.z, a.x, a.y, a.z, *q))
-        except Exception as exc:  # noqa: BLE001 - a damaged bag
-            raise WorkbenchError(f"{path}: cannot decode the ROS 2 bag ({exc})") from None
+        return [(schema.name, channel.topic, message.log_time, msg)
+                for schema, channel, message, msg in reader.iter_decoded_messages()
+                if schema is not None and schema.name == "sensor_msgs/msg/Imu"], None
+
+
+def read_ros2_imu(path: Path, topic: str | None = None, *, recover: bool = False):
+    """The ``sensor_msgs/msg/Imu`` messages of a ROS 2 bag as an :class:`~workbench.imu.ImuRecord`.
+
+    ``recover``: from a damaged bag, the messages before the damage (the record's ``recovery``
+    says how many and where)."""
+    from workbench.imu import ImuRecord
+    from workbench.log.scan import DamagedLog
+
+    rows = []
+    try:
+        messages, recovery = _ros2_messages(path, recover)
+        for _, channel_topic, log_time, msg in messages:
+            if topic and channel_topic != topic:
+                continue
+            stamp = msg.header.stamp
+            t = stamp.sec + stamp.nanosec * 1e-9 if (stamp.sec or stamp.nanosec) \
+                else log_time * 1e-9
+            o, w, a = msg.orientation, msg.angular_velocity, msg.linear_acceleration
+            known = len(msg.orientation_covariance) == 0 or msg.orientation_covariance[0] >= 0
+            q = (o.w, o.x, o.y, o.z) if known else (np.nan,) * 4
+            rows.append((t, w.x, w.y, w.z, a.x, a.y, a.z, *q))
+    except (WorkbenchError, DamagedLog):
+        raise
+    except Exception as exc:  # noqa: BLE001 - a damaged bag
+        raise WorkbenchError(f"{path}: cannot decode the ROS 2 bag ({type(exc).__name__}: "
+                             f"{exc})") from None
     if not rows:
         raise WorkbenchError(f"{path}: no sensor_msgs/msg/Imu messages"
                              + (f" on topic {topic!r}" if topic else ""))
@@ -90,19 +131,21 @@ def read_ros2_imu(path: Path, topic: str | None = None):
         raise WorkbenchError(f"{path}: non-finite gyro or accelerometer samples")
     q_ref = data[:, 7:11]
     has_ref = np.any(np.isfinite(q_ref[:, 0]))
-    return ImuRecord(data[:, 0], data[:, 1:4], data[:, 4:7], q_ref if has_ref else None, None)
+    return ImuRecord(data[:, 0], data[:, 1:4], data[:, 4:7], q_ref if has_ref else None, None,
+                     recovery)
 
 
-def load_imu(path, fmt: str | None = None):
-    """An IMU recording from a CSV file or a ROS 2 bag."""
+def load_imu(path, fmt: str | None = None, *, recover: bool = False):
+    """An IMU recording from a CSV file or a ROS 2 bag (``recover``: the intact part of a
+    damaged one, see :func:`read_ros2_imu` and :func:`workbench.imu.read_imu_csv`)."""
     from workbench.imu import read_imu_csv
 
     path = Path(path)
-    fmt = fmt or sniff_format(path)
+    fmt = fmt or sniff_format(path, recover)
     if fmt == "csv":
-        return read_imu_csv(path)
+        return read_imu_csv(path, recover=recover)
     if fmt == "ros2":
-        return read_ros2_imu(path)
+        return read_ros2_imu(path, recover=recover)
     raise WorkbenchError(f"{path}: {fmt!r} is not an IMU recording (use csv or ros2)")
 
 
@@ -145,8 +188,22 @@ def replay_loop(step, f, i, s, every, rows, ks, copy_from, copy_size, out):
             out[j, c] = bus[c]
 
 
-def replay_run_log(path, names, sets=()) -> dict:
-    """Re-run joint-level estimators on the sensor samples of one of our run logs."""
+def _common_rows(path, log, topics) -> int:
+    """Rows every one of ``topics`` has, with the same times (a recovered log's topics end at
+    different rows: they were written topic after topic)."""
+    n = min(len(log.topics[t]["time_ns"]) for t in topics)
+    ref = log.topics[topics[0]]["time_ns"][:n]
+    for t in topics[1:]:
+        if not np.array_equal(log.topics[t]["time_ns"][:n], ref):
+            raise WorkbenchError(f"{path}: {t} and {topics[0]} are not logged at the same times")
+    return n
+
+
+def replay_run_log(path, names, sets=(), *, recover: bool = False, log=None) -> dict:
+    """Re-run joint-level estimators on the sensor samples of one of our run logs.
+
+    ``recover``: from a damaged log, the samples before the damage (see :func:`read_log`);
+    ``log``: an already read :class:`~workbench.log.Log` of ``path``."""
     import tomllib
 
     from workbench.config import scenario_from_dict, switch_component
@@ -154,15 +211,27 @@ def replay_run_log(path, names, sets=()) -> dict:
     from workbench.log import read_log
     from workbench.runner import build_components, estimate_errors
 
-    log = read_log(path)
+    log = log if log is not None else read_log(path, recover=recover)
     toml_text = log.metadata.get("scenario", {}).get("toml", "")
+    if not toml_text and log.recovery is not None:
+        raise WorkbenchError(f"{path}: nothing to replay recovered: no scenario record before the "
+                             f"damage at byte {log.recovery['offset']} "
+                             f"({log.recovery['messages']} messages recovered)")
     if not toml_text:
         raise WorkbenchError(f"{path}: the log carries no scenario (not a workbench run log?)")
-    data = tomllib.loads(toml_text)
+    try:
+        data = tomllib.loads(toml_text)
+    except tomllib.TOMLDecodeError as exc:
+        raise WorkbenchError(f"{path}: the log's scenario record is not valid TOML ({exc})") from None
     sensor_topics = [t for t in log.topics if t.startswith("/sensors/")]
     if not sensor_topics or "/joints" not in log.topics:
         raise WorkbenchError(f"{path}: no sensor samples in this log (run a scenario with "
                              f"[sensors.*] to replay estimators on it)")
+    rows_kept = _common_rows(path, log, ["/joints"] + sensor_topics)
+    if rows_kept == 0:
+        raise WorkbenchError(f"{path}: no sensor samples {'recovered' if log.recovery else 'logged'}")
+    log.topics.update({t: {k: v[:rows_kept] for k, v in log.topics[t].items()}
+                       for t in ["/joints"] + sensor_topics})
     joints = log.topics["/joints"]
     t = joints["time_ns"].astype(np.int64)
     plant_hz = float(data.get("rates", {}).get("plant_hz", 1000.0))
@@ -208,7 +277,13 @@ def replay_run_log(path, names, sets=()) -> dict:
     return report
 
 
-def main(path, estimators, fmt=None, as_json=False, sets=()) -> int:
+def format_csv_recovery(path, rec: dict) -> str:
+    """One line: the samples kept from a damaged CSV file and where its damage starts."""
+    return (f"{path}: recovered {rec['rows']} samples before line {rec['line']}; damage: "
+            f"{rec['damage']}")
+
+
+def main(path, estimators, fmt=None, as_json=False, sets=(), recover=False) -> int:
     """CLI body of ``workbench replay``."""
     import json
 
@@ -217,11 +292,27 @@ def main(path, estimators, fmt=None, as_json=False, sets=()) -> int:
     if fmt is not None and fmt not in FORMATS:
         raise WorkbenchError(f"--format: choose one of {', '.join(FORMATS)}, got {fmt!r}")
     path = Path(path)
-    kind = fmt or sniff_format(path)
+    kind = fmt or sniff_format(path, recover)
+    recovery, note = None, None
     if kind != "workbench":
-        record = load_imu(path, kind)  # a broken file is reported before a bad estimator name
+        record = load_imu(path, kind, recover=recover)  # a broken file is reported before a bad estimator name
+        recovery = record.recovery
+        if recovery is not None:
+            from workbench.log.reader import format_recovery
+
+            note = format_csv_recovery(path, recovery) if kind == "csv" else \
+                format_recovery(path, recovery)
     if kind == "workbench":
-        report = {"estimators": replay_run_log(path, estimators, sets)}
+        from workbench.log import read_log
+        from workbench.log.reader import format_recovery
+
+        log = read_log(path, recover=recover)
+        recovery = log.recovery
+        report = {"estimators": replay_run_log(path, estimators, sets, log=log)}
+        if recovery is not None:
+            report["recovered"] = recovery
+            if not as_json:
+                print(format_recovery(path, recovery))
         for fig in report["estimators"].values():
             fig.pop("estimates")
         if as_json:
@@ -239,9 +330,13 @@ def main(path, estimators, fmt=None, as_json=False, sets=()) -> int:
                              f"(known: {', '.join(PARAMS)})")
     params = _parse_sets(sets)
     report = {"estimators": replay_attitude(record, estimators, params)}
+    if recovery is not None:
+        report["recovered"] = recovery
     if as_json:
         print(json.dumps(report, indent=2))
         return 0
+    if note:
+        print(note)
     first = next(iter(report["estimators"].values()))
     print(f"{path}: {kind}, {first['recorded_samples']} samples ({first['samples']} scored)")
     print(f"{'estimator':<16}{'inclination':>13}{'heading':>10}{'total':>10}{'samples/s':>12}")

@@ -20,6 +20,7 @@ import numpy as np
 
 from workbench.errors import WorkbenchError
 from workbench.log import wire
+from workbench.log.scan import DamagedLog, check, inflate, scan
 
 _MESSAGE_HEADER = 1 + 8 + 2 + 4 + 8 + 8  # opcode, length, channel id, sequence, log and publish time
 
@@ -47,6 +48,9 @@ class Log:
     topics: dict[str, dict[str, np.ndarray]] = field(default_factory=dict)
     schemas: dict[str, str] = field(default_factory=dict)
     columns: dict[str, dict[str, list[str]]] = field(default_factory=dict)
+    recovery: dict | None = None
+    """Set by ``read_log(…, recover=True)`` on a damaged file: ``damage``, ``offset`` (the byte
+    where it starts), ``size``, ``messages`` and ``topics`` (messages recovered per topic)."""
 
     def array(self, topic: str, name: str) -> np.ndarray:
         """A field as written: ``array("/joints", "q")`` stacks ``q_<label>`` back into (n, k)."""
@@ -70,22 +74,27 @@ def _fail(path, what: str, exc: Exception | None = None) -> WorkbenchError:
 
 
 def _open(path):
-    """Open an MCAP file; (file, reader, summary), or WorkbenchError naming the file."""
+    """Open an MCAP file; (file, reader, summary), or WorkbenchError naming the file.
+
+    The file's structure is checked first (:func:`workbench.log.scan.check`: footer, summary and
+    data-section CRCs), so a truncated or corrupt file is a :class:`DamagedLog` error saying where.
+    """
     from mcap.reader import SeekingReader
 
     p = Path(path)
-    if not p.is_file():
-        raise WorkbenchError(f"{p}: no such file")
+    structure = check(p)
     f = open(p, "rb")
     try:
         reader = SeekingReader(f)
         summary = reader.get_summary()
     except Exception as exc:  # mcap raises several unrelated types (InvalidMagic, McapError, struct.error …)
         f.close()
-        raise _fail(p, "not a complete MCAP file (truncated, or not MCAP)", exc) from exc
+        raise DamagedLog(p, f"corrupt MCAP summary ({type(exc).__name__}: {exc})",
+                         structure.summary_start) from None
     if summary is None:
         f.close()
-        raise _fail(p, "MCAP file has no summary section (unfinished recording?)")
+        raise DamagedLog(p, "MCAP log without a summary section (unfinished recording?)",
+                         structure.summary_start)
     return f, reader, summary
 
 
@@ -95,7 +104,7 @@ def _metadata(path, reader) -> dict[str, dict[str, str]]:
         for record in reader.iter_metadata():
             out.setdefault(record.name, {}).update(record.metadata)
     except Exception as exc:
-        raise _fail(path, "corrupt metadata", exc) from exc
+        raise DamagedLog(path, f"corrupt metadata ({type(exc).__name__}: {exc})", 0) from None
     return out
 
 
@@ -184,15 +193,8 @@ def _decode_generic(desc, datas: list[bytes]) -> dict[str, np.ndarray]:
 
 # --------------------------------------------------------------------------------------------- raw access
 def _decompress(chunk) -> bytes:
-    if chunk.compression == "zstd":
-        import zstandard
-        return zstandard.ZstdDecompressor().decompress(chunk.data, max_output_size=chunk.uncompressed_size)
-    if chunk.compression == "lz4":
-        import lz4.frame
-        return lz4.frame.decompress(chunk.data)
-    if chunk.compression == "":
-        return chunk.data
-    raise WorkbenchError(f"unsupported chunk compression {chunk.compression!r}")
+    """A chunk's records, bounded by the size it announces (a ValueError if they do not fit)."""
+    return inflate(chunk.compression, chunk.data, chunk.uncompressed_size)
 
 
 def _message_index(f, offset: int) -> tuple[int, np.ndarray]:
@@ -202,7 +204,10 @@ def _message_index(f, offset: int) -> tuple[int, np.ndarray]:
     opcode, _, channel_id, size = struct.unpack("<BQHI", head)
     if opcode != 0x07:
         raise ValueError(f"expected a message index at byte {offset}, found opcode {opcode:#x}")
-    return channel_id, np.frombuffer(f.read(size), dtype="<u8").reshape(-1, 2)
+    body = f.read(size)
+    if len(body) != size or size % 16:
+        raise ValueError(f"message index at byte {offset} is cut short or malformed")
+    return channel_id, np.frombuffer(body, dtype="<u8").reshape(-1, 2)
 
 
 def _gather(chunk: np.ndarray, starts: np.ndarray, width: int) -> np.ndarray:
@@ -232,8 +237,15 @@ def _raw_messages(f, summary, wanted: set[int]):
             if channel_id != c:
                 raise ValueError(f"message index at byte {ci.message_index_offsets[c]} is for channel {channel_id}")
             index = index[np.argsort(index[:, 1], kind="stable")]  # file order = write order
+            if index.size and index[-1, 1] + _MESSAGE_HEADER > chunk.size:
+                raise ValueError(f"message index at byte {ci.message_index_offsets[c]} points "
+                                 f"past the end of its chunk")
             offs = index[:, 1].astype(np.int64)
             sizes = _gather(chunk, offs + 1, 8).copy().view("<u8")[:, 0].astype(np.int64) - (_MESSAGE_HEADER - 9)
+            if np.any(sizes < 0) or np.any(offs + _MESSAGE_HEADER + sizes > chunk.size) or \
+                    np.any(chunk[offs] != 0x05):
+                raise ValueError(f"chunk at byte {ci.chunk_start_offset}: a message index entry "
+                                 f"does not point at a whole message")
             if sizes.size and np.all(sizes == sizes[0]):
                 payload = _gather(chunk, offs + _MESSAGE_HEADER, int(sizes[0]))
             else:  # variable sizes: one flat gather index, row starts repeated over each row's bytes
@@ -248,7 +260,7 @@ def _indexed(summary) -> bool:
                                               for ci in summary.chunk_indexes)
 
 
-def read_log(path, topics=None) -> Log:
+def read_log(path, topics=None, *, recover: bool = False) -> Log:
     """Read an MCAP log written by :class:`~workbench.log.Recorder` (or any protobuf MCAP).
 
     Parameters
@@ -256,6 +268,10 @@ def read_log(path, topics=None) -> Log:
     path : str or Path
     topics : iterable of str, optional
         Only these topics (default all).
+    recover : bool
+        On a damaged file (truncated, a corrupt chunk, no summary), read every intact message
+        before the damage by a linear scan (:func:`workbench.log.scan.scan`) instead of failing;
+        :attr:`Log.recovery` then says what was recovered and where the damage starts.
 
     Returns
     -------
@@ -264,40 +280,123 @@ def read_log(path, topics=None) -> Log:
     Raises
     ------
     WorkbenchError
-        The file is missing, not MCAP, truncated or corrupt (the message names the file).
+        The file is missing, empty or not MCAP; :class:`~workbench.log.scan.DamagedLog` when it is
+        truncated or corrupt (the message names the file and suggests ``--recover``).
     """
-    f, reader, summary = _open(path)
     p = Path(path)
-    log = Log(p, metadata=_metadata(p, reader))
     try:
-        with f:
-            chans = {cid: ch for cid, ch in summary.channels.items()
-                     if topics is None or ch.topic in set(topics)}
-            descs = {}
-            for cid, ch in chans.items():
-                schema = summary.schemas.get(ch.schema_id)
-                if schema is None or schema.encoding != "protobuf" or ch.message_encoding != "protobuf":
-                    continue  # not ours to decode; info() still lists it
-                descs[cid] = _descriptor(schema)
-                log.schemas[ch.topic] = schema.name
-                if "columns" in ch.metadata:
-                    log.columns[ch.topic] = json.loads(ch.metadata["columns"])
+        return _read_indexed(p, topics)
+    except DamagedLog as exc:
+        if not recover:
+            raise
+        return _log_from_scan(p, scan(p), topics, exc)
+
+
+def _channel_decoders(p, log, channels, schemas, topics) -> dict:
+    """Descriptor per channel id we can decode (protobuf with a usable embedded schema)."""
+    wanted = None if topics is None else set(topics)
+    descs = {}
+    for cid, ch in channels.items():
+        if wanted is not None and ch.topic not in wanted:
+            continue
+        schema = schemas.get(ch.schema_id)
+        if schema is None or schema.encoding != "protobuf" or ch.message_encoding != "protobuf":
+            continue  # not ours to decode; info() still lists it
+        try:
+            descs[cid] = _descriptor(schema)
+        except Exception:  # noqa: BLE001 - a foreign schema the pool cannot build: not ours either
+            continue
+        log.schemas[ch.topic] = schema.name
+        if "columns" in ch.metadata:
+            try:
+                log.columns[ch.topic] = json.loads(ch.metadata["columns"])
+            except ValueError:
+                raise WorkbenchError(f"{p}: channel {ch.topic!r}: its 'columns' metadata is not "
+                                     f"JSON") from None
+    return descs
+
+
+def _decode_all(p, log, channels, descs, raw) -> None:
+    for cid, desc in descs.items():
+        topic = channels[cid].topic
+        try:
+            log.topics[topic] = _decode_channel(desc, raw[cid])
+        except Exception as exc:  # noqa: BLE001 - intact bytes that do not fit their schema
+            raise WorkbenchError(f"{p}: topic {topic!r}: messages do not decode as "
+                                 f"{desc.full_name} ({type(exc).__name__}: {exc})") from None
+
+
+def _read_indexed(p: Path, topics) -> Log:
+    """The normal path: summary, chunk indexes and message indexes."""
+    f, reader, summary = _open(p)
+    with f:
+        log = Log(p, metadata=_metadata(p, reader))
+        descs = _channel_decoders(p, log, summary.channels, summary.schemas, topics)
+        try:
             if _indexed(summary):
                 raw = _raw_messages(f, summary, set(descs))
             else:  # no index: walk the file in log-time order, message by message
                 lists: dict[int, tuple[list, list]] = {c: ([], []) for c in descs}
+                chans = summary.channels
                 for _, ch, m in reader.iter_messages(topics=[chans[c].topic for c in descs]):
-                    lists[ch.id][0].append(m.log_time)
-                    lists[ch.id][1].append(m.data)
+                    if ch.id in lists:
+                        lists[ch.id][0].append(m.log_time)
+                        lists[ch.id][1].append(m.data)
                 raw = {c: [(np.array(t, np.int64), b"".join(d), np.array([len(x) for x in d], np.int64))]
                        for c, (t, d) in lists.items()}
-            for cid, desc in descs.items():
-                log.topics[chans[cid].topic] = _decode_channel(desc, raw[cid])
-    except WorkbenchError:
-        raise
-    except Exception as exc:
-        raise _fail(p, "corrupt MCAP data", exc) from exc
+        except WorkbenchError:
+            raise
+        except Exception as exc:  # noqa: BLE001 - mcap and numpy raise assorted types on bad bytes
+            raise DamagedLog(p, f"corrupt MCAP data ({type(exc).__name__}: {exc})", 0) from None
+        _decode_all(p, log, summary.channels, descs, raw)
     return log
+
+
+def _log_from_scan(p: Path, found, topics, exc: DamagedLog) -> Log:
+    """A :class:`Log` of the messages a linear scan recovered."""
+    log = Log(p)
+    for name, record in found.metadata:
+        log.metadata.setdefault(name, {}).update(record)
+    descs = _channel_decoders(p, log, found.channels, found.schemas, topics)
+    raw = {}
+    for cid in descs:
+        times, datas = found.messages.get(cid, ([], []))
+        try:
+            t = np.array(times, dtype=np.int64)
+        except OverflowError:
+            raise WorkbenchError(f"{p}: recovered messages with log times beyond int64") from None
+        raw[cid] = [(t, b"".join(datas), np.array([len(d) for d in datas], np.int64))]
+    _decode_all(p, log, found.channels, descs, raw)
+    log.recovery = _recovery(found, exc)
+    return log
+
+
+def _recovery(found, exc: DamagedLog) -> dict:
+    """What a scan recovered, for :attr:`Log.recovery` and ``info(…)["recovered"]``."""
+    damage, offset = (found.damage, found.offset) if found.damage else (exc.what, exc.offset)
+    topics = {t: n for t, n in found.topic_counts().items() if n}
+    return {"damage": damage, "offset": int(offset), "size": int(found.size),
+            "messages": int(found.message_count), "topics": topics}
+
+
+def schema_names(path, *, recover: bool = False) -> set[str]:
+    """The schema (message type) names of an MCAP file: from its summary, or with ``recover``
+    and a damaged file, from the records a linear scan reads before the damage."""
+    try:
+        f, _, summary = _open(path)
+    except DamagedLog:
+        if not recover:
+            raise
+        return {s.name for s in scan(path, keep=False).schemas.values()}
+    f.close()
+    return {s.name for s in summary.schemas.values()}
+
+
+def format_recovery(path, rec: dict) -> str:
+    """One line: how many messages were recovered, from which topics, where the damage starts."""
+    topics = ", ".join(f"{t} {n}" for t, n in rec["topics"].items()) or "no topics"
+    return (f"{path}: recovered {rec['messages']} messages before the damage at byte "
+            f"{rec['offset']} of {rec['size']} ({topics}); damage: {rec['damage']}")
 
 
 def _decode_channel(desc, parts: list) -> dict[str, np.ndarray]:
@@ -344,8 +443,16 @@ def _fast_frame_transforms(desc, data: bytes, sizes: np.ndarray) -> dict[str, np
 
 
 # --------------------------------------------------------------------------------------------- info
-def info(path) -> dict:
+def info(path, *, recover: bool = False) -> dict:
     """Summary of a log without reading its messages.
+
+    Parameters
+    ----------
+    path : str or Path
+    recover : bool
+        On a damaged file, summarise what a linear scan recovers (see :func:`read_log`) instead
+        of failing; the result then has ``recovered`` (``damage``, ``offset``, ``size``,
+        ``messages``, ``topics``) and the channel counts are those recovered.
 
     Returns
     -------
@@ -354,7 +461,12 @@ def info(path) -> dict:
         ``topic``, ``schema``, ``encoding``, ``messages``), ``metadata`` (all records), and from the
         records: ``scenario``, ``seed``, ``status``, ``reason``, ``kpis`` (JSON-decoded values).
     """
-    f, reader, summary = _open(path)
+    try:
+        f, reader, summary = _open(path)
+    except DamagedLog as exc:
+        if not recover:
+            raise
+        return _info_from_scan(path, scan(path), exc)
     with f:
         meta = _metadata(path, reader)
     stats = summary.statistics
@@ -366,6 +478,28 @@ def info(path) -> dict:
                          "encoding": ch.message_encoding, "messages": int(counts.get(cid, 0))})
     start = int(stats.message_start_time) if stats else 0
     end = int(stats.message_end_time) if stats else 0
+    return _info_dict(path, start, end, int(stats.message_count) if stats else
+                      sum(c["messages"] for c in channels), channels, meta)
+
+
+def _info_from_scan(path, found, exc: DamagedLog) -> dict:
+    meta: dict[str, dict[str, str]] = {}
+    for name, record in found.metadata:
+        meta.setdefault(name, {}).update(record)
+    channels, times = [], []
+    for cid, ch in sorted(found.channels.items()):
+        schema = found.schemas.get(ch.schema_id)
+        t = found.messages.get(cid, ([], []))[0]
+        times += [min(t), max(t)] if t else []
+        channels.append({"topic": ch.topic, "schema": schema.name if schema else "",
+                         "encoding": ch.message_encoding, "messages": len(t)})
+    d = _info_dict(path, int(min(times)) if times else 0, int(max(times)) if times else 0,
+                   found.message_count, channels, meta)
+    d["recovered"] = _recovery(found, exc)
+    return d
+
+
+def _info_dict(path, start: int, end: int, count: int, channels: list, meta: dict) -> dict:
     kpis = {}
     for k, v in meta.get("kpis", {}).items():
         try:
@@ -375,7 +509,7 @@ def info(path) -> dict:
     scenario = meta.get("scenario", {})
     return {
         "path": str(path), "start_ns": start, "end_ns": end, "duration_s": (end - start) * 1e-9,
-        "message_count": int(stats.message_count) if stats else sum(c["messages"] for c in channels),
+        "message_count": int(count),
         "channels": channels, "metadata": meta,
         "scenario": scenario.get("name") or Path(scenario.get("path", "")).stem or None,
         "seed": meta.get("run", {}).get("seed"),
@@ -389,6 +523,12 @@ def format_info(d: dict) -> str:
     out = io.StringIO()
     w = out.write
     w(f"{d['path']}\n")
+    rec = d.get("recovered")
+    if rec:
+        topics = sum(1 for n in rec["topics"].values() if n)
+        w(f"  damaged   {rec['damage']}\n")
+        w(f"  recovered {rec['messages']} messages from {topics} topic{'s' * (topics != 1)}, before byte "
+          f"{rec['offset']} of {rec['size']}\n")
     status = d.get("status") or "unknown"
     if d.get("reason"):
         status += f" ({d['reason']})"
