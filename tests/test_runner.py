@@ -176,3 +176,20 @@ def test_simulate_many_equals_separate_runs_bit_for_bit():
     # the points really differ (the gains matter), and the seed changes the realisation
     rms = [k["pointing_error_rms_all_deg"] for k in batch]
     assert len(set(rms)) == len(rms)
+
+
+def test_streamed_estimate_kpis_equal_the_statistics_of_the_per_sample_errors():
+    """The estimate KPIs come from running sums kept chunk by chunk; they equal the statistics of
+    the whole-run error arrays (numpy, :func:`workbench.kpi.estimate_kpis`)."""
+    from pathlib import Path
+
+    from workbench.kpi import estimate_kpis
+
+    path = Path(__file__).resolve().parents[1] / "scenarios" / "ship_tracking.toml"
+    r = simulate(load_scenario(path, ["duration_s=12"]), keep=True)
+    est = r.signals["estimator"]
+    ang = (est[:, 0:3] - r.q + np.pi) % (2 * np.pi) - np.pi
+    ref = estimate_kpis({"estimator.angle": ang, "estimator.rate": est[:, 3:6] - r.qd})
+    assert set(ref) <= set(r.kpis)
+    for key, value in ref.items():
+        assert r.kpis[key] == pytest.approx(value, rel=1e-9, abs=1e-15), key

@@ -125,6 +125,26 @@ def estimate_kpis(errors: dict) -> dict:
     return out
 
 
+def estimate_kpis_from_sums(groups, sums) -> dict:
+    """:func:`estimate_kpis` from running sums (a streamed run keeps no per-sample errors).
+
+    ``groups``: ``(name, …)`` per scored group of three axes, in the order of the rows of
+    ``sums``; ``sums[j] = (Σe, Σe², max|e|, n)`` in rad (rad/s).
+    """
+    out = {}
+    row = 0
+    for group in groups:
+        slot, kind = group[0].split(".", 1)
+        unit = "deg_s" if kind == "rate" else "deg"
+        for axis in AXES:
+            s, ss, m, n = sums[row]
+            out[f"{slot}_{kind}_rmse_{axis}_{unit}"] = float(np.degrees(np.sqrt(ss / n)))
+            out[f"{slot}_{kind}_max_{axis}_{unit}"] = float(np.degrees(m))
+            out[f"{slot}_{kind}_bias_{axis}_{unit}"] = float(np.degrees(s / n))
+            row += 1
+    return out
+
+
 def transmit_state(t, error_deg, **logic) -> np.ndarray:
     """The terminal's transmit state per sample (1 transmitting, 0 muted), for logging.
 

@@ -573,7 +573,12 @@ class _Run:
             self.recorder = Recorder(log_path, run_metadata(scenario), overwrite=overwrite)
             self.recorder.write_static_geometry(plant.dh)
         self.parts, self.errors, self.taus, self.times, self.txs = [], [], [], [], []
-        self.est_errors: dict = {}
+        self.scored = scored_columns(components, layout)
+        cols = [c for group in self.scored for c in zip(*group[1:])]
+        self.scored_arrays = (np.array([c[0] for c in cols], dtype=np.int64),
+                              np.array([c[1] for c in cols], dtype=np.int64),
+                              np.array([c[2] for c in cols], dtype=np.int64))
+        self.est_sums = np.zeros((sum(len(c[1]) for c in self.scored), 4))
         self.mute = MuteLogic(**cfg.compliance.model_dump())
         self.rate_limit = np.full(3, np.radians(cfg.antenna.max_rate_deg_s))
         self.status = np.full(2, -1, dtype=np.int64)
@@ -605,9 +610,11 @@ class _Run:
         rows_ = self.rec[:rows].copy() if self.keep else self.rec[:rows]
         part = {"bus": rows_, "boresight": rows_[:, B.BORESIGHT:B.BORESIGHT + 3],
                 "pointing_error": rows_[:, B.POINTING_ERROR]}
-        part["estimate_errors"] = estimate_errors(rows_, comps, self.layout)
-        for name, err in part["estimate_errors"].items():
-            self.est_errors.setdefault(name, []).append(err)
+        if self.scored:  # the estimate KPIs from running sums: no per-sample arrays kept
+            est, truth, wrap = self.scored_arrays
+            _accumulate_errors(rows_, est, truth, wrap, self.est_sums)
+        if self.recorder is not None or self.keep:  # per-sample errors only where they are used
+            part["estimate_errors"] = estimate_errors(rows_, comps, self.layout)
         part["tx"] = self.mute.update(rows_[:, B.TIME], np.degrees(part["pointing_error"]))
         self.errors.append(part["pointing_error"].copy())
         self.taus.append(rows_[:, B.TAU:B.TAU + 3].copy())
@@ -637,9 +644,13 @@ class _Run:
         if self.errors:
             kpis = run_kpis(np.concatenate(self.times), np.concatenate(self.errors),
                             np.concatenate(self.taus), self.plant.params[:, 5],
-                            {k: np.concatenate(v) for k, v in self.est_errors.items()},
+                            None,
                             tx=np.concatenate(self.txs), acquisition_deg=cfg.scoring.acquisition_deg,
                             hold_s=cfg.scoring.acquisition_hold_s)
+        if self.scored and self.est_sums[0, 3] > 0:
+            from workbench.kpi import estimate_kpis_from_sums
+
+            kpis.update(estimate_kpis_from_sums(self.scored, self.est_sums))
         if self.recorder is not None:
             self.recorder.set_kpis(kpis)
             self.recorder.set_status("complete")
@@ -664,6 +675,44 @@ class _Run:
                 self.recorder.set_status(STATUS_INCOMPLETE, reason)
                 self.recorder.set_metadata("stop", {"t_s": repr(float(self.t_done)), "reason": reason})
             self.recorder.close()
+
+
+def scored_columns(components, layout) -> list[tuple[str, list, list, list]]:
+    """The scored estimate groups: ``(name, estimate columns, truth columns, wrap flags)`` per
+    group, e.g. ``("estimator.angle", [40, 41, 42], [1, 2, 3], [1, 1, 1])`` (angles wrap)."""
+    out = []
+    for comp in components:
+        if not comp.truth or not comp.slots:
+            continue
+        slot = comp.slots[0]
+        for prefix, truth_name in comp.truth.items():
+            est = [slot.offset + j for j, c in enumerate(slot.columns)
+                   if c.startswith(prefix + "_")]
+            truth = list(range(layout.get(truth_name).offset,
+                               layout.get(truth_name).offset + len(est)))
+            out.append((f"{slot.name}.{prefix}", est, truth, [int(truth_name == "q")] * len(est)))
+    return out
+
+
+@nb.njit(cache=True)
+def _accumulate_errors(rows, est, truth, wrap, acc):
+    """Running sums of ``estimate − truth`` per scored column: ``acc[j] += (Σe, Σe², —, n)`` and
+    ``acc[j, 2] = max |e|``; angles (``wrap``) the shorter way round."""
+    two_pi = 2.0 * math.pi
+    for j in range(est.size):
+        s, ss, m = 0.0, 0.0, acc[j, 2]
+        for r in range(rows.shape[0]):
+            e = rows[r, est[j]] - rows[r, truth[j]]
+            if wrap[j] == 1:
+                e -= two_pi * math.floor((e + math.pi) / two_pi)
+            s += e
+            ss += e * e
+            if not abs(e) <= m:  # a NaN error makes the max NaN too
+                m = abs(e)
+        acc[j, 0] += s
+        acc[j, 1] += ss
+        acc[j, 2] = m
+        acc[j, 3] += rows.shape[0]
 
 
 def estimate_errors(rows, components, layout, truth_rows=None) -> dict:
