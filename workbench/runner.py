@@ -503,7 +503,8 @@ def _run_batch(scenarios, log_paths, *, keep: bool, overwrite: bool = False) -> 
     failure = None
     try:
         for sc, log in zip(scenarios, log_paths):
-            runs.append(_Run(sc, motion, log, keep=keep, overwrite=overwrite))
+            runs.append(_Run(sc, motion, log, keep=keep, overwrite=overwrite,
+                             record=runs[0].rec if runs else None))
         chunk = runs[0].chunk
         for k0 in range(0, steps, chunk):
             n = min(chunk, steps - k0)
@@ -540,7 +541,10 @@ def _run_batch(scenarios, log_paths, *, keep: bool, overwrite: bool = False) -> 
 class _Run:
     """One run's state between chunks: its components, plant state, record and KPI inputs."""
 
-    def __init__(self, scenario, motion, log_path, *, keep: bool, overwrite: bool):
+    def __init__(self, scenario, motion, log_path, *, keep: bool, overwrite: bool,
+                 record: np.ndarray | None = None):
+        """``record``: a record buffer to share with the other runs of a batch (each run
+        consumes its rows within :meth:`advance`, before the next run writes them)."""
         from workbench import kinematics as kin
         from workbench.compliance import MuteLogic
 
@@ -564,7 +568,8 @@ class _Run:
         self.bus = np.zeros(layout.size)
         self.ring = np.zeros((self.ctrl.latency + 1, 3))
         self.chunk = max(rec_every, int(CHUNK_SECONDS * plant_hz) // rec_every * rec_every)
-        self.rec = np.empty((self.chunk // rec_every + 1, layout.size))
+        shape = (self.chunk // rec_every + 1, layout.size)
+        self.rec = record if record is not None and record.shape == shape else np.empty(shape)
         self.recorder = None
         if log_path is not None:
             from workbench.log import Recorder
