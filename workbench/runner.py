@@ -704,19 +704,16 @@ def _accumulate_errors(rows, est, truth, wrap, acc):
     """Running sums of ``estimate − truth`` per scored column: ``acc[j] += (Σe, Σe², —, n)`` and
     ``acc[j, 2] = max |e|``; angles (``wrap``) the shorter way round."""
     two_pi = 2.0 * math.pi
-    for j in range(est.size):
-        s, ss, m = 0.0, 0.0, acc[j, 2]
-        for r in range(rows.shape[0]):
+    for r in range(rows.shape[0]):  # row by row: the record is row-major
+        for j in range(est.size):
             e = rows[r, est[j]] - rows[r, truth[j]]
-            if wrap[j] == 1:
+            if wrap[j] == 1 and not -math.pi <= e < math.pi:
                 e -= two_pi * math.floor((e + math.pi) / two_pi)
-            s += e
-            ss += e * e
-            if not abs(e) <= m:  # a NaN error makes the max NaN too
-                m = abs(e)
-        acc[j, 0] += s
-        acc[j, 1] += ss
-        acc[j, 2] = m
+            acc[j, 0] += e
+            acc[j, 1] += e * e
+            if not abs(e) <= acc[j, 2]:  # a NaN error makes the max NaN too
+                acc[j, 2] = abs(e)
+    for j in range(est.size):
         acc[j, 3] += rows.shape[0]
 
 

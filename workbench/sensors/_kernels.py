@@ -313,6 +313,14 @@ def add_gauss_markov(w, phi, c, sigma, first, state, rows):
 
 
 @nb.njit(cache=True)
+def scale_add(rows, c, offset):
+    """``rows = c·rows + offset`` (per column), in place: white noise on a constant bias."""
+    for j in range(rows.shape[0]):
+        for c_ in range(rows.shape[1]):
+            rows[j, c_] = c * rows[j, c_] + offset[c_]
+
+
+@nb.njit(cache=True)
 def add_random_walk(w, c, state, rows):
     """``rows += b`` with ``b_j = b_{j-1} + c·w_j`` from the carried ``state`` (0 at the start)."""
     for c_ in range(w.shape[1]):

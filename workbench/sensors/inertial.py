@@ -209,15 +209,15 @@ def _build_imu(cfg, ctx, name, kind):
     scratch = []  # one reused buffer of normal draws (allocating per chunk costs a third more)
 
     def fill(first, rows, s):
-        rows[:] = bias
         m = rows.shape[0]
         if not scratch or scratch[0].shape[0] < m:
             scratch[:] = [np.empty((m, 3))]
         w = scratch[0][:m]
         if d["white"] > 0:
-            streams[0].standard_normal(out=w)
-            w *= d["white"]
-            rows += w
+            streams[0].standard_normal(out=rows)
+            K.scale_add(rows, d["white"], bias)
+        else:
+            rows[:] = bias
         if d["gm_sigma"] > 0:
             streams[1].standard_normal(out=w)
             K.add_gauss_markov(w, d["gm_phi"], d["gm_drive"], d["gm_sigma"], first == 0,
