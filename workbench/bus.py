@@ -38,10 +38,12 @@ Q_REF = 22  # joint reference the controller tracks [rad] (3); 0 without a contr
 VEH_ACCEL = 25  # vehicle linear acceleration, world frame, without gravity [m/s²] (3)
 BORESIGHT = 28  # dish boresight, world frame (3); computed on log ticks only (scoring)
 POINTING_ERROR = 31  # angle between boresight and line of sight [rad]; log ticks only (scoring)
-TRUTH_SIZE = 32
+R_VD = 32  # R_vehicle_dish at the true joint angles, row-major (9): for sensors, once per step
+JOINT_AXES = 41  # the joint axes z_0, z_1, z_2 in vehicle coordinates at the true angles (9)
+TRUTH_SIZE = 50
 
 TRUTH_LAYOUT = (TIME, Q, QD, TAU, TAU_CMD, VEH_RPY, VEH_OMEGA, VEH_ALPHA, Q_REF, VEH_ACCEL,
-                BORESIGHT, POINTING_ERROR, TRUTH_SIZE)
+                BORESIGHT, POINTING_ERROR, R_VD, JOINT_AXES, TRUTH_SIZE)
 
 
 def check_layout(module: str, compiled_with: tuple) -> None:
@@ -88,6 +90,8 @@ TRUTH_SLOTS = [
     Slot("vehicle_accel", VEH_ACCEL, ["x", "y", "z"], "m/s²"),
     Slot("boresight", BORESIGHT, ["x", "y", "z"], ""),
     Slot("pointing_error", POINTING_ERROR, ["error"], "rad"),
+    Slot("r_vehicle_dish", R_VD, [f"r{i}{j}" for i in range(3) for j in range(3)], ""),
+    Slot("joint_axes", JOINT_AXES, [f"z{j}_{c}" for j in range(3) for c in "xyz"], ""),
 ]
 
 

@@ -34,7 +34,7 @@ from workbench import bus as B
 
 # A literal copy of the bus truth layout this file's compiled kernels were built with (see
 # workbench.bus.check_layout): editing it is what makes numba recompile them.
-B.check_layout("workbench.runner", (0, 1, 4, 7, 10, 13, 16, 19, 22, 25, 28, 31, 32))
+B.check_layout("workbench.runner", (0, 1, 4, 7, 10, 13, 16, 19, 22, 25, 28, 31, 32, 41, 50))
 from workbench.errors import Diverged, Terminated, WorkbenchError
 from workbench.inputs import open_loop_torque, read_torque_table
 from workbench.kinematics_nb import chain_frames, pack_dh, rpy_rotation
@@ -154,10 +154,6 @@ def _score_pointing(bus, R, pointing):
                                        w0 * l0 + w1 * l1 + w2 * l2)
 
 
-_EYE = (1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0)
-_ZERO3 = (0.0, 0.0, 0.0)
-
-
 @nb.njit(cache=True, inline="always")
 def _due(k0, every):
     """The first step ``k ≥ k0`` with ``k % every == 0``."""
@@ -213,6 +209,15 @@ def run_chunk(k0, n, dt, law, pp, x, coupling, dh, exo,
             bus[B.VEH_OMEGA + a] = exo[i, 3 + a]
             bus[B.VEH_ALPHA + a] = exo[i, 6 + a]
             bus[B.VEH_ACCEL + a] = exo[i, 12 + a]
+        # The chain at the step's true angles, once for everyone: the sensors read it from the
+        # truth block, the coupling and the scoring use it here.
+        R, z0, z1, z2 = chain_frames(dh, 0, x[0], x[1], x[2])
+        for c in range(9):
+            bus[B.R_VD + c] = R[c]
+        for c in range(3):
+            bus[B.JOINT_AXES + c] = z0[c]
+            bus[B.JOINT_AXES + 3 + c] = z1[c]
+            bus[B.JOINT_AXES + 6 + c] = z2[c]
         if k == n0:
             s0_step(s0_f, s0_i, s0_s, bus, k)
             n0 += s0_every
@@ -246,10 +251,6 @@ def run_chunk(k0, n, dt, law, pp, x, coupling, dh, exo,
         if slot == nring:
             slot = 0
         scoring = k == nr
-        if coupling or scoring:  # the chain at the step's angles, in registers
-            R, z0, z1, z2 = chain_frames(dh, 0, x[0], x[1], x[2])
-        else:
-            R, z0, z1, z2 = _EYE, _ZERO3, _ZERO3, _ZERO3
         if scoring:  # score before the step changes x (the record row is the state at t_k)
             nr += rec_every
             _score_pointing(bus, R, pointing)

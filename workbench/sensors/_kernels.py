@@ -32,7 +32,7 @@ from workbench.kinematics_nb import DH_SIZE, DH_STRIDE
 
 # A literal copy of the bus truth layout this file's compiled kernels were built with (see
 # workbench.bus.check_layout): editing it is what makes numba recompile them.
-B.check_layout("workbench.sensors._kernels", (0, 1, 4, 7, 10, 13, 16, 19, 22, 25, 28, 31, 32))
+B.check_layout("workbench.sensors._kernels", (0, 1, 4, 7, 10, 13, 16, 19, 22, 25, 28, 31, 32, 41, 50))
 
 G0 = 9.80665
 """Standard gravity [m/s²]; ``g_world = (0, 0, −G0)`` in ENU."""
@@ -212,7 +212,8 @@ def gyro_step(f, i, s, bus, k):
     """3-axis gyro: inertial angular rate of its mount, in the sensor frame, through the errors.
 
     ``ω = ω_vehicle (+ Earth's rate) + Σ_j z_j q̇_j`` (dish mount), seen in the mount's axes; the
-    kinematics in registers (:func:`workbench.kinematics_nb.chain_frames`)."""
+    joint axes and ``R_vehicle_dish`` at the true angles come from the truth block, where the
+    runner's loop writes them once per step."""
     w0, w1, w2 = bus[B.VEH_OMEGA], bus[B.VEH_OMEGA + 1], bus[B.VEH_OMEGA + 2]
     if f[F_EARTH] != 0.0 or f[F_EARTH + 1] != 0.0 or f[F_EARTH + 2] != 0.0:
         Rw = s[S_R:S_R + 9]  # world ← vehicle: rotate the world-frame Earth rate into the vehicle
@@ -221,14 +222,16 @@ def gyro_step(f, i, s, bus, k):
         w0 += Rw[0] * e0 + Rw[3] * e1 + Rw[6] * e2
         w1 += Rw[1] * e0 + Rw[4] * e1 + Rw[7] * e2
         w2 += Rw[2] * e0 + Rw[5] * e1 + Rw[8] * e2
-    if i[I_MOUNT] == 1:
-        R, z0, z1, z2 = chain_frames(f, F_DH, bus[B.Q], bus[B.Q + 1], bus[B.Q + 2])
+    if i[I_MOUNT] == 1:  # the chain at the true angles, from the truth block
         d0, d1, d2 = bus[B.QD], bus[B.QD + 1], bus[B.QD + 2]
-        w0 += z0[0] * d0 + z1[0] * d1 + z2[0] * d2
-        w1 += z0[1] * d0 + z1[1] * d1 + z2[1] * d2
-        w2 += z0[2] * d0 + z1[2] * d1 + z2[2] * d2
-        _measure_axes(f, i, s, bus, k, R[0] * w0 + R[3] * w1 + R[6] * w2,
-                      R[1] * w0 + R[4] * w1 + R[7] * w2, R[2] * w0 + R[5] * w1 + R[8] * w2)
+        z = B.JOINT_AXES
+        w0 += bus[z] * d0 + bus[z + 3] * d1 + bus[z + 6] * d2
+        w1 += bus[z + 1] * d0 + bus[z + 4] * d1 + bus[z + 7] * d2
+        w2 += bus[z + 2] * d0 + bus[z + 5] * d1 + bus[z + 8] * d2
+        R = B.R_VD
+        _measure_axes(f, i, s, bus, k, bus[R] * w0 + bus[R + 3] * w1 + bus[R + 6] * w2,
+                      bus[R + 1] * w0 + bus[R + 4] * w1 + bus[R + 7] * w2,
+                      bus[R + 2] * w0 + bus[R + 5] * w1 + bus[R + 8] * w2)
     else:
         _measure_axes(f, i, s, bus, k, w0, w1, w2)
 
@@ -310,6 +313,19 @@ def add_gauss_markov(w, phi, c, sigma, first, state, rows):
             b = sigma * w[j, c_] if (first and j == 0) else phi * b + c * w[j, c_]
             rows[j, c_] += b
         state[c_] = b
+
+
+@nb.njit(cache=True)
+def fill_chain_truth(dh, rows):
+    """``rows[:, R_VD:…]`` and ``rows[:, JOINT_AXES:…]`` from ``rows[:, Q:Q+3]`` (offline truth)."""
+    for r in range(rows.shape[0]):
+        R, z0, z1, z2 = chain_frames(dh, 0, rows[r, B.Q], rows[r, B.Q + 1], rows[r, B.Q + 2])
+        for c in range(9):
+            rows[r, B.R_VD + c] = R[c]
+        for c in range(3):
+            rows[r, B.JOINT_AXES + c] = z0[c]
+            rows[r, B.JOINT_AXES + 3 + c] = z1[c]
+            rows[r, B.JOINT_AXES + 6 + c] = z2[c]
 
 
 @nb.njit(cache=True)

@@ -14,6 +14,7 @@ import math
 
 import numpy as np
 
+from workbench import bus as B
 from workbench.errors import WorkbenchError
 from workbench.sensors import _kernels as K
 
@@ -82,7 +83,22 @@ def make_prepare(built, noise_offset: int, width: int, fill):
     return prepare
 
 
-def drive(built, truth, n: int, *, dt: float, k0: int = 0, chunk: int | None = None) -> np.ndarray:
+def with_chain_truth(truth: np.ndarray, dh=None) -> np.ndarray:
+    """Truth rows extended by ``R_vehicle_dish`` and the joint axes at their joint angles
+    (:data:`workbench.bus.R_VD`, :data:`~workbench.bus.JOINT_AXES`); ``dh``: a packed DH vector
+    (default the paper's chain)."""
+    from workbench.kinematics import DHParams
+    from workbench.kinematics_nb import pack_dh
+
+    dh = pack_dh(DHParams.paper()) if dh is None else np.asarray(dh, dtype=float)
+    out = np.zeros((truth.shape[0], max(B.TRUTH_SIZE, truth.shape[1])))
+    out[:, :truth.shape[1]] = truth
+    K.fill_chain_truth(dh, out)
+    return out
+
+
+def drive(built, truth, n: int, *, dt: float, k0: int = 0, chunk: int | None = None,
+          dh=None) -> np.ndarray:
     """Run one built sensor offline for ``n`` plant steps; its output at each of its samples.
 
     The same compiled step and ``prepare`` as in :func:`workbench.runner.simulate`, without the
@@ -94,7 +110,8 @@ def drive(built, truth, n: int, *, dt: float, k0: int = 0, chunk: int | None = N
         From a sensor's ``build``.
     truth : array_like, shape (n, m) or (m,)
         Truth block rows (:mod:`workbench.bus` offsets, ``m <= TRUTH_SIZE``), one per plant step,
-        or one row held throughout; ``bus[TIME]`` is overwritten with ``k·dt``.
+        or one row held throughout; ``bus[TIME]`` is overwritten with ``k·dt``, and the chain
+        columns are computed from the joint angles (:func:`with_chain_truth`, with ``dh``).
     n : int
         Plant steps.
     dt : float
@@ -111,6 +128,7 @@ def drive(built, truth, n: int, *, dt: float, k0: int = 0, chunk: int | None = N
     truth = np.ascontiguousarray(np.atleast_2d(truth), dtype=float)
     if truth.shape[0] not in (1, n):
         raise ValueError(f"truth: expected 1 or {n} rows, got {truth.shape[0]}")
+    truth = with_chain_truth(truth, dh)  # the chain's columns, as the runner's loop writes them
     slot = built.slots[0]
     bus = np.zeros(max(s.offset + s.size for s in built.slots))
     every = built.every
