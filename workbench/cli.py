@@ -164,6 +164,41 @@ def _cmd_reproduce(args):
     return main(args.log, sets=args.set or (), out=args.out)
 
 
+def _cmd_sweep(args):
+    from workbench.sweep import main
+
+    return main(args.scenario, grids=args.grid or (), randoms=args.random or (),
+                samples=args.samples, sample_seed=args.sample_seed, seeds=args.seeds,
+                sets=args.set or (), workers=args.workers, scheduler=args.scheduler,
+                out=args.out, resume=args.resume, force=args.force, batch=args.batch,
+                sort=args.sort, maximize=args.maximize, top=args.top, as_json=args.json,
+                progress=not args.no_progress, connect_timeout=args.connect_timeout)
+
+
+def _cmd_tune(args):
+    from workbench.tune import main
+
+    return main(args.scenario, params=args.param, objective=args.objective,
+                maximize=args.maximize, trials=args.trials, sampler=args.sampler,
+                seed=args.seed, seeds=args.seeds, storage=args.storage, study=args.study,
+                workers=args.workers, scheduler=args.scheduler, out=args.out, batch=args.batch,
+                sets=args.set or (), as_json=args.json, progress=not args.no_progress,
+                connect_timeout=args.connect_timeout)
+
+
+def _executor_options(p):
+    """``--workers N | --scheduler tcp://HOST:PORT`` and the connect timeout (sweep, tune)."""
+    g = p.add_mutually_exclusive_group()
+    g.add_argument("--workers", type=int, metavar="N",
+                   help="local worker processes (default: all cores)")
+    g.add_argument("--scheduler", metavar="tcp://HOST:PORT",
+                   help="run on a running Dask scheduler instead (`dask scheduler`, "
+                   "`dask worker`)")
+    p.add_argument("--connect-timeout", type=_positive_float, default=5.0, metavar="S",
+                   help="give up on an unreachable --scheduler after S seconds (default 5)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of every sub-command (also used to document the CLI)."""
     parser = _Parser(prog="workbench", description="SATCOM-on-the-move antenna workbench: the "
@@ -302,6 +337,67 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", metavar="FILE", help="keep the rerun's log here")
     _options(p, sets=True)
     p.set_defaults(func=_cmd_reproduce)
+
+    p = sub.add_parser("sweep", help="run a grid / random sweep of overrides on many cores",
+                       description="Run every point of a grid (--grid) and/or random sample "
+                       "(--random, --samples) of scenario overrides, for each of --seeds seeds, "
+                       "on local worker processes or a Dask cluster. Rows (point, seed, "
+                       "parameters, KPIs, status, error) are appended to DIR/results.csv as "
+                       "tasks finish; --resume skips the rows already there.")
+    p.add_argument("scenario", help="scenario TOML file")
+    p.add_argument("--grid", action="append", metavar="KEY=V1,V2,...",
+                   help="values of one key (repeatable; the grid is their product)")
+    p.add_argument("--random", action="append", metavar="KEY=LO:HI[:log]",
+                   help="a uniformly (or log-uniformly) drawn key (repeatable, needs --samples)")
+    p.add_argument("--samples", type=int, metavar="N", help="number of random draws")
+    p.add_argument("--sample-seed", type=int, default=0, metavar="S",
+                   help="seed of the random draws (default 0)")
+    p.add_argument("--seeds", type=int, default=1, metavar="K",
+                   help="run each point with seeds seed … seed+K-1 (default 1)")
+    _executor_options(p)
+    p.add_argument("--batch", type=int, metavar="N",
+                   help="runs per task (default: about 4 tasks per worker, at most 100)")
+    p.add_argument("--out", metavar="DIR", help="results folder (default logs/sweep-<scenario>)")
+    p.add_argument("--resume", action="store_true", help="continue the sweep in --out")
+    p.add_argument("--force", action="store_true", help="replace an existing results table")
+    p.add_argument("--sort", default="pointing_error_p95_deg", metavar="KPI",
+                   help="rank the summary by this KPI (default pointing_error_p95_deg)")
+    p.add_argument("--maximize", action="store_true", help="higher --sort values are better")
+    p.add_argument("--top", type=int, default=10, metavar="N", help="points in the summary")
+    _options(p, sets=True, as_json="print the summary as JSON")
+    p.set_defaults(func=_cmd_sweep)
+
+    p = sub.add_parser("tune", help="optimise scenario parameters for a KPI with optuna",
+                       description="Tune parameters (--param key.path=lo:hi[:log]) to minimise "
+                       "(or maximise) a KPI with optuna, evaluating trials in parallel on local "
+                       "worker processes or a Dask cluster. The study is stored (default "
+                       "sqlite under --out), so running again continues it; the best values "
+                       "are printed and written as a --set line, an override TOML and a plot.")
+    p.add_argument("scenario", help="scenario TOML file")
+    p.add_argument("--param", action="append", required=True, metavar="KEY=LO:HI[:log]",
+                   help="a parameter to tune and its range (repeatable)")
+    p.add_argument("--objective", default="pointing_error_p95_deg", metavar="KPI",
+                   help="KPI to optimise (default pointing_error_p95_deg)")
+    g = p.add_mutually_exclusive_group()
+    g.add_argument("--minimize", dest="maximize", action="store_false", default=False,
+                   help="lower is better (default)")
+    g.add_argument("--maximize", dest="maximize", action="store_true", help="higher is better")
+    p.add_argument("--trials", type=int, default=50, metavar="N",
+                   help="new trials in this invocation (default 50)")
+    p.add_argument("--sampler", choices=("tpe", "cmaes"), default="tpe",
+                   help="optuna sampler (default tpe)")
+    p.add_argument("--seed", type=int, metavar="S", help="sampler seed (reproducible study)")
+    p.add_argument("--seeds", type=int, default=1, metavar="K",
+                   help="average the objective over the scenario seeds seed … seed+K-1")
+    p.add_argument("--storage", metavar="URL",
+                   help="optuna storage (default sqlite:///<out>/study.db)")
+    p.add_argument("--study", metavar="NAME", help="study name (default <scenario>-<objective>)")
+    _executor_options(p)
+    p.add_argument("--batch", type=int, metavar="N",
+                   help="trials asked and evaluated together (default: 2 per worker)")
+    p.add_argument("--out", metavar="DIR", help="output folder (default logs/tune-<scenario>)")
+    _options(p, sets=True, as_json="print the result as JSON")
+    p.set_defaults(func=_cmd_tune)
 
     p = sub.add_parser("bench", help="run the speed benchmarks (ratios against in-run baselines)",
                        description="Speed benchmarks. Every figure is reported with a baseline "

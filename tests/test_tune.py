@@ -1,0 +1,119 @@
+"""``workbench tune``: a seeded study is reproducible, a second invocation continues it, and the
+best parameters it reports are what a direct run of them gives."""
+
+import json
+import tomllib
+from pathlib import Path
+
+import pytest
+
+from workbench.cli import main
+
+SHIP = str(Path(__file__).resolve().parents[1] / "scenarios" / "ship_tracking.toml")
+PARAMS = ["--param", "controller.design.rate_crossover_hz=20:60:log",
+          "--param", "controller.design.position_crossover_hz=2:10"]
+SHORT = ["--set", "duration_s=3"]
+
+
+def tune(capsys, out, *args):
+    assert main(["tune", SHIP, *PARAMS, *SHORT, "--seed", "7", "--workers", "2", "--batch", "3",
+                 "--out", str(out), "--json", "--no-progress", *args]) == 0
+    return json.loads(capsys.readouterr().out)
+
+
+def trials(report):
+    import optuna
+
+    study = optuna.load_study(study_name=report["study"], storage=report["storage"])
+    return [(t.number, t.state.name, t.params, t.value) for t in study.trials]
+
+
+def test_seeded_tune_is_reproducible_and_continues(tmp_path, capsys):
+    from workbench.config import load_scenario
+    from workbench.runner import simulate
+
+    a = tune(capsys, tmp_path / "a", "--trials", "6")
+    b = tune(capsys, tmp_path / "b", "--trials", "6")
+    ta, tb = trials(a), trials(b)
+    assert len(ta) == 6 and ta == tb  # same seed: the same trials, values and all
+    assert a["best"] == b["best"] and a["best_params"] == b["best_params"]
+
+    again = tune(capsys, tmp_path / "a", "--trials", "3")
+    t2 = trials(again)
+    assert (again["new_trials"], again["trials"]) == (3, 9)
+    assert t2[:6] == ta  # continued, not restarted
+    assert again["best"] <= a["best"]
+
+    # The best value is what a plain run of the best parameters gives.
+    best = again["best_params"]
+    sets = [f"{k}={v!r}" for k, v in best.items()]
+    kpis = simulate(load_scenario(SHIP, ["duration_s=3", *sets]), None, keep=False).kpis
+    assert kpis["pointing_error_p95_deg"] == pytest.approx(again["best"], rel=1e-12)
+    # ... and the untuned reference is the scenario as it is.
+    plain = simulate(load_scenario(SHIP, ["duration_s=3"]), None, keep=False).kpis
+    assert again["default"] == pytest.approx(plain["pointing_error_p95_deg"], rel=1e-12)
+
+    # The written files carry the same values.
+    files = again["files"]
+    toml = tomllib.loads(Path(files["overrides"]).read_text())
+    assert toml["controller"]["design"] == {k.rsplit(".", 1)[1]: v for k, v in best.items()}
+    line = Path(files["set"]).read_text().split()
+    assert line[::2] == ["--set"] * len(best)
+    assert sorted(line[1::2]) == sorted(f"{k}={v!r}" for k, v in best.items())
+    png = Path(files["plot"]).read_bytes()
+    assert png[:8] == b"\x89PNG\r\n\x1a\n" and len(png) > 10_000
+
+
+@pytest.mark.parametrize("args, fragment", [
+    (["--param", "controller.design.rate_crosover_hz=20:60"], "rate_crosover_hz"),
+    (["--param", "controller.design.rate_crossover_hz=60:20"], "lo < hi"),
+    (["--param", "controller.design.rate_crossover_hz=0:20:log"], "lo > 0"),
+    (["--param", "duration_s=-5:20"], "duration_s"),
+    (["--param", "controller.design.rate_crossover_hz=20:60", "--trials", "0"], "--trials"),
+])
+def test_bad_parameters_fail_before_anything_runs(tmp_path, capsys, args, fragment):
+    assert main(["tune", SHIP, *args, "--out", str(tmp_path), "--no-progress"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and err.startswith("error: ") and fragment in err
+
+
+def test_a_study_keeps_its_direction(tmp_path, capsys):
+    import optuna
+
+    storage = f"sqlite:///{tmp_path / 'study.db'}"
+    optuna.create_study(storage=storage, study_name="s", direction="maximize")
+    assert main(["tune", SHIP, *PARAMS, "--storage", storage, "--study", "s", "--out",
+                 str(tmp_path), "--no-progress"]) == 2
+    assert "maximize" in capsys.readouterr().err
+
+
+def test_sigterm_keeps_the_study_and_exits_143(tmp_path):
+    import signal
+    import sqlite3
+    import subprocess
+    import sys
+    import time
+
+    db = tmp_path / "study.db"
+    proc = subprocess.Popen([sys.executable, "-m", "workbench.cli", "tune", SHIP, *PARAMS,
+                             "--set", "duration_s=10", "--trials", "500", "--batch", "2",
+                             "--workers", "2", "--out", str(tmp_path), "--no-progress"],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+
+    def count(state):
+        try:
+            with sqlite3.connect(db) as con:
+                return con.execute("select count(*) from trials where state = ?",
+                                   (state,)).fetchone()[0]
+        except sqlite3.Error:
+            return 0
+
+    deadline = time.monotonic() + 120
+    while count("COMPLETE") < 4:
+        assert proc.poll() is None and time.monotonic() < deadline, proc.communicate()
+        time.sleep(0.1)
+    proc.send_signal(signal.SIGTERM)
+    _out, err = proc.communicate(timeout=60)
+    assert proc.returncode == 143, err
+    assert "interrupted (SIGTERM)" in err
+    assert count("COMPLETE") >= 4 and count("RUNNING") == 0  # nothing left half-done
