@@ -165,7 +165,7 @@ _SLOT = (B.STEP_FUNCTION, _F1, _I1, _F1, nb.types.int64)
 _CHUNK_SIGNATURE = nb.types.int64(
     nb.types.int64, nb.types.int64, nb.types.float64, nb.types.int64, _F2, _F1, nb.types.boolean,
     _F1, _F2, *(_SLOT * (MAX_SENSORS + 4)), _F2, nb.types.int64, _F1, nb.types.int64, _F2, _F1,
-    _F1, _I1)
+    _F1, _I1, _I1, _I1, _I1, _F2)
 
 
 @nb.njit(_CHUNK_SIGNATURE, cache=True)
@@ -176,12 +176,17 @@ def run_chunk(k0, n, dt, law, pp, x, coupling, dh, exo,
               est_step, est_f, est_i, est_s, est_every,
               trk_step, trk_f, trk_i, trk_s, trk_every,
               ctrl_step, ctrl_f, ctrl_i, ctrl_s, ctrl_every,
-              ring, latency, bus, rec_every, rec, pointing, rate_limit, status):
+              ring, latency, bus, rec_every, rec, pointing, rate_limit, status,
+              est_cols, truth_cols, wrap, sums):
     """Advance ``n`` plant steps from global step ``k0``; returns the number of record rows.
 
     Divergence: when a step leaves an axis with a non-finite state or a rate beyond
     ``rate_limit[axis]``, the loop stops after recording that step (if it is a log tick) and sets
     ``status = [k, axis]`` (``status[0] = -1`` otherwise).
+
+    Scored estimates: on log ticks, ``sums[j] += (e, e², —, 1)`` and ``sums[j, 2] = max |e|`` for
+    ``e = bus[est_cols[j]] − bus[truth_cols[j]]`` (angles, ``wrap[j] == 1``, the shorter way
+    round) — the estimate KPIs without keeping per-sample errors.
 
     ``x = [q(3), qd(3)]`` and ``ring`` (controller-output delay line) are updated in place.
     ``pointing = [line of sight (world, 3), boresight (dish frame, 3)]``: on log ticks the true
@@ -271,6 +276,15 @@ def run_chunk(k0, n, dt, law, pp, x, coupling, dh, exo,
             for j in range(bus.shape[0]):
                 rec[row, j] = bus[j]
             row += 1
+            for j in range(est_cols.size):
+                e = bus[est_cols[j]] - bus[truth_cols[j]]
+                if wrap[j] == 1 and not -math.pi <= e < math.pi:
+                    e -= 2.0 * math.pi * math.floor((e + math.pi) / (2.0 * math.pi))
+                sums[j, 0] += e
+                sums[j, 1] += e * e
+                if not abs(e) <= sums[j, 2]:  # a NaN error makes the max NaN too
+                    sums[j, 2] = abs(e)
+                sums[j, 3] += 1.0
         for a in range(3):  # NaN fails both comparisons
             if not (abs(x[3 + a]) <= rate_limit[a] and abs(x[a]) < math.inf):
                 status[0], status[1] = k, a
@@ -610,15 +624,13 @@ class _Run:
         status[0] = -1
         rows = run_chunk(k0, n, dt, plant.law, plant.params, self.x, plant.coupling,
                          plant.dh_array, exo, *slots, self.ring, self.ctrl.latency, self.bus,
-                         self.rec_every, self.rec, self.pointing, self.rate_limit, status)
+                         self.rec_every, self.rec, self.pointing, self.rate_limit, status,
+                         *self.scored_arrays, self.est_sums)
         self.t_done = (k0 + n) * dt  # simulated so far (the log follows once this part is written)
         # A view of the reused record buffer: only what is kept past this chunk is copied.
         rows_ = self.rec[:rows].copy() if self.keep else self.rec[:rows]
         part = {"bus": rows_, "boresight": rows_[:, B.BORESIGHT:B.BORESIGHT + 3],
                 "pointing_error": rows_[:, B.POINTING_ERROR]}
-        if self.scored:  # the estimate KPIs from running sums: no per-sample arrays kept
-            est, truth, wrap = self.scored_arrays
-            _accumulate_errors(rows_, est, truth, wrap, self.est_sums)
         if self.recorder is not None or self.keep:  # per-sample errors only where they are used
             part["estimate_errors"] = estimate_errors(rows_, comps, self.layout)
         part["tx"] = self.mute.update(rows_[:, B.TIME], np.degrees(part["pointing_error"]))
@@ -698,24 +710,6 @@ def scored_columns(components, layout) -> list[tuple[str, list, list, list]]:
                                layout.get(truth_name).offset + len(est)))
             out.append((f"{slot.name}.{prefix}", est, truth, [int(truth_name == "q")] * len(est)))
     return out
-
-
-@nb.njit(cache=True)
-def _accumulate_errors(rows, est, truth, wrap, acc):
-    """Running sums of ``estimate − truth`` per scored column: ``acc[j] += (Σe, Σe², —, n)`` and
-    ``acc[j, 2] = max |e|``; angles (``wrap``) the shorter way round."""
-    two_pi = 2.0 * math.pi
-    for r in range(rows.shape[0]):  # row by row: the record is row-major
-        for j in range(est.size):
-            e = rows[r, est[j]] - rows[r, truth[j]]
-            if wrap[j] == 1 and not -math.pi <= e < math.pi:
-                e -= two_pi * math.floor((e + math.pi) / two_pi)
-            acc[j, 0] += e
-            acc[j, 1] += e * e
-            if not abs(e) <= acc[j, 2]:  # a NaN error makes the max NaN too
-                acc[j, 2] = abs(e)
-    for j in range(est.size):
-        acc[j, 3] += rows.shape[0]
 
 
 def estimate_errors(rows, components, layout, truth_rows=None) -> dict:

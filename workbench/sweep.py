@@ -271,9 +271,12 @@ def evaluate_task(scenario_path: str, runs, dry: bool = False) -> dict:
 
     rows = [None] * len(runs)
     built = []
+    base = None
     for j, (p, s, ov) in enumerate(runs):
         try:
-            built.append((j, load_scenario(scenario_path, ov)))
+            if base is None:  # the file once per task; each run re-validates its overrides
+                base = load_scenario(scenario_path)
+            built.append((j, base.with_overrides(ov)))
         except Exception as exc:  # noqa: BLE001 - a failed point, recorded with its error
             rows[j] = (p, s, "failed", _error_text(exc), {})
     try:
@@ -284,6 +287,8 @@ def evaluate_task(scenario_path: str, runs, dry: bool = False) -> dict:
         p, s, _ = runs[j]
         try:
             kpis = results[n] if results is not None else _simulate([sc])[0]
+            if isinstance(kpis, BaseException):  # simulate_many's diverged runs
+                raise kpis
             rows[j] = (p, s, "ok", "", {k: _plain(v) for k, v in dict(kpis).items()})
         except Exception as exc:  # noqa: BLE001
             rows[j] = (p, s, "failed", _error_text(exc), {})
