@@ -17,6 +17,7 @@ without differentiating the tracker's noise twice, at the price of a lag of ``2/
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 from typing import Literal, Union
@@ -160,6 +161,11 @@ def reference_filter(hz: float, T: float) -> np.ndarray:
     With ``r`` held over a step the filter's equilibrium is ``x1 = r``, so in deviation
     coordinates ``d = x1 − r`` the input drops out: ``[d, x2]⁺ = Φ·[d, x2]``.
     """
+    return _reference_filter(float(hz), float(T)).copy()
+
+
+@functools.lru_cache(maxsize=64)
+def _reference_filter(hz: float, T: float) -> np.ndarray:
     import control as ct
 
     w = 2.0 * math.pi * hz

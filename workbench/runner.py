@@ -79,6 +79,7 @@ class Built:
 
 
 EMPTY = Built("none")
+_NEVER = 1 << 50  # the period of an empty slot: due at step 0 only
 
 
 class _StepAddress(nb.core.types.WrapperAddressProtocol):
@@ -165,7 +166,7 @@ _SLOT = (B.STEP_FUNCTION, _F1, _I1, _F1, nb.types.int64)
 _CHUNK_SIGNATURE = nb.types.int64(
     nb.types.int64, nb.types.int64, nb.types.float64, nb.types.int64, _F2, _F1, nb.types.boolean,
     _F1, _F2, *(_SLOT * (MAX_SENSORS + 4)), _F2, nb.types.int64, _F1, nb.types.int64, _F2, _F1,
-    _F1, _I1, _I1, _I1, _I1, _F2)
+    _F1, _I1, _I1, _I1, _I1, _F2, _I1)
 
 
 @nb.njit(_CHUNK_SIGNATURE, cache=True)
@@ -177,7 +178,7 @@ def run_chunk(k0, n, dt, law, pp, x, coupling, dh, exo,
               trk_step, trk_f, trk_i, trk_s, trk_every,
               ctrl_step, ctrl_f, ctrl_i, ctrl_s, ctrl_every,
               ring, latency, bus, rec_every, rec, pointing, rate_limit, status,
-              est_cols, truth_cols, wrap, sums):
+              est_cols, truth_cols, wrap, sums, rec_cols):
     """Advance ``n`` plant steps from global step ``k0``; returns the number of record rows.
 
     Divergence: when a step leaves an axis with a non-finite state or a rate beyond
@@ -187,6 +188,9 @@ def run_chunk(k0, n, dt, law, pp, x, coupling, dh, exo,
     Scored estimates: on log ticks, ``sums[j] += (e, e², —, 1)`` and ``sums[j, 2] = max |e|`` for
     ``e = bus[est_cols[j]] − bus[truth_cols[j]]`` (angles, ``wrap[j] == 1``, the shorter way
     round) — the estimate KPIs without keeping per-sample errors.
+
+    ``rec_cols``: the bus entries copied into a record row (the same columns of ``rec``); empty:
+    the whole bus. A run that is neither logged nor kept records only what its KPIs read.
 
     ``x = [q(3), qd(3)]`` and ``ring`` (controller-output delay line) are updated in place.
     ``pointing = [line of sight (world, 3), boresight (dish frame, 3)]``: on log ticks the true
@@ -273,8 +277,12 @@ def run_chunk(k0, n, dt, law, pp, x, coupling, dh, exo,
             x[a], x[3 + a] = step_axis(law, x[a], x[3 + a], u, J, pp[a, 1], pp[a, 2], pp[a, 3],
                                        pp[a, 4], dt)
         if scoring:
-            for j in range(bus.shape[0]):
-                rec[row, j] = bus[j]
+            if rec_cols.size == 0:
+                for j in range(bus.shape[0]):
+                    rec[row, j] = bus[j]
+            else:
+                for j in rec_cols:
+                    rec[row, j] = bus[j]
             row += 1
             for j in range(est_cols.size):
                 e = bus[est_cols[j]] - bus[truth_cols[j]]
@@ -481,7 +489,8 @@ def simulate_many(scenarios) -> list:
         groups.setdefault(_shared_key(sc), []).append(n)
     out: list = [None] * len(scenarios)
     for members in groups.values():
-        results = _run_batch([scenarios[n] for n in members], [None] * len(members), keep=False)
+        results = _run_batch([scenarios[n] for n in members], [None] * len(members), keep=False,
+                             chunk_seconds=BATCH_CHUNK_SECONDS)
         for n, r in zip(members, results):
             out[n] = r if isinstance(r, Diverged) else r.kpis
     return out
@@ -499,7 +508,13 @@ def _shared_key(scenario) -> str:
         + str(scenario.base_dir)
 
 
-def _run_batch(scenarios, log_paths, *, keep: bool, overwrite: bool = False) -> list[Result]:
+BATCH_CHUNK_SECONDS = 60.0
+"""Chunk length of :func:`simulate_many` (no logs to stream: fewer, longer chunks; each run's
+noise rows grow to the chunk, the record buffer is shared)."""
+
+
+def _run_batch(scenarios, log_paths, *, keep: bool, overwrite: bool = False,
+               chunk_seconds: float = CHUNK_SECONDS) -> list[Result]:
     """Run scenarios sharing one disturbance and noise realisation (:func:`simulate_many`), chunk by
     chunk side by side: the first run samples the vehicle and draws the sensor noise, the others
     copy it."""
@@ -519,7 +534,7 @@ def _run_batch(scenarios, log_paths, *, keep: bool, overwrite: bool = False) -> 
     try:
         for sc, log in zip(scenarios, log_paths):
             runs.append(_Run(sc, motion, log, keep=keep, overwrite=overwrite,
-                             record=runs[0].rec if runs else None))
+                             record=runs[0].rec if runs else None, chunk_seconds=chunk_seconds))
         chunk = runs[0].chunk
         for k0 in range(0, steps, chunk):
             n = min(chunk, steps - k0)
@@ -557,7 +572,7 @@ class _Run:
     """One run's state between chunks: its components, plant state, record and KPI inputs."""
 
     def __init__(self, scenario, motion, log_path, *, keep: bool, overwrite: bool,
-                 record: np.ndarray | None = None):
+                 record: np.ndarray | None = None, chunk_seconds: float = CHUNK_SECONDS):
         """``record``: a record buffer to share with the other runs of a batch (each run
         consumes its rows within :meth:`advance`, before the next run writes them)."""
         from workbench import kinematics as kin
@@ -582,9 +597,13 @@ class _Run:
         self.x = np.concatenate([q0, np.zeros(3)])
         self.bus = np.zeros(layout.size)
         self.ring = np.zeros((self.ctrl.latency + 1, 3))
-        self.chunk = max(rec_every, int(CHUNK_SECONDS * plant_hz) // rec_every * rec_every)
+        self.chunk = max(rec_every, int(chunk_seconds * plant_hz) // rec_every * rec_every)
         shape = (self.chunk // rec_every + 1, layout.size)
         self.rec = record if record is not None and record.shape == shape else np.empty(shape)
+        # Neither logged nor kept: only what the KPIs read is recorded (the rest of the row is
+        # never looked at).
+        self.rec_cols = np.zeros(0, dtype=np.int64) if (keep or log_path is not None) else \
+            np.array([B.TIME, B.TAU, B.TAU + 1, B.TAU + 2, B.POINTING_ERROR], dtype=np.int64)
         self.recorder = None
         if log_path is not None:
             from workbench.log import Recorder
@@ -619,13 +638,15 @@ class _Run:
     def advance(self, k0: int, n: int, dt: float, exo: np.ndarray) -> None:
         """Run ``n`` plant steps from ``k0`` (after :meth:`prepare`)."""
         comps, plant = self.components, self.plant
-        slots = [a for c in comps for a in (_resolved(c.step), c.f, c.i, c.s, c.every)]
+        # An empty slot is never due (after step 0): no indirect call per step for nothing.
+        slots = [a for c in comps for a in (_resolved(c.step), c.f, c.i, c.s,
+                                            c.every if c is not EMPTY else _NEVER)]
         status = self.status
         status[0] = -1
         rows = run_chunk(k0, n, dt, plant.law, plant.params, self.x, plant.coupling,
                          plant.dh_array, exo, *slots, self.ring, self.ctrl.latency, self.bus,
                          self.rec_every, self.rec, self.pointing, self.rate_limit, status,
-                         *self.scored_arrays, self.est_sums)
+                         *self.scored_arrays, self.est_sums, self.rec_cols)
         self.t_done = (k0 + n) * dt  # simulated so far (the log follows once this part is written)
         # A view of the reused record buffer: only what is kept past this chunk is copied.
         rows_ = self.rec[:rows].copy() if self.keep else self.rec[:rows]

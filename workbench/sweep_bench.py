@@ -20,8 +20,13 @@ import time
 from pathlib import Path
 
 SHIP = Path(__file__).resolve().parents[1] / "scenarios" / "ship_tracking.toml"
-GAINS = ("controller.design.rate_crossover_hz=25:60", "controller.design.position_crossover_hz=3:10")
-"""The random ``cascade`` gains of the throughput sweeps (all feasible designs)."""
+GAINS = ("controller.position_gain_per_s=15:60", "controller.position_integral_per_s2=0:300")
+"""The random ``cascade`` gains of the throughput sweeps: explicit outer-loop gains around the
+designed ones (46 /s, no integral), so that no point pays for a loop-shaping design."""
+FIXED = ("controller.position_gain_per_s=46.04",  # (drawn per point)
+         "controller.rate_gain_nms_per_rad=[219.0, 109.5, 60.83]",
+         "controller.rate_integral_nm_per_rad=[22100.0, 11053.0, 6142.6]")
+"""The designed gains (explicit gains need the whole set); the drawn ones replace theirs."""
 BATCHED = 50
 
 
@@ -31,7 +36,7 @@ def _sweep(pool, n, duration_s=20.0, out=None, batch=None, dry=False, sample_see
     with tempfile.TemporaryDirectory() as tmp:
         t0 = time.perf_counter()
         res = run_sweep(SHIP, randoms=GAINS, samples=n, sample_seed=sample_seed,
-                        sets=[f"duration_s={duration_s!r}"], out=Path(out or tmp) / "sweep",
+                        sets=[f"duration_s={duration_s!r}", *FIXED], out=Path(out or tmp) / "sweep",
                         batch=batch, progress=False, dry=dry, pool=pool, force=True)
         wall = time.perf_counter() - t0
     return res, wall
