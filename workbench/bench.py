@@ -385,19 +385,29 @@ def machine_info() -> dict:
     return info
 
 
+_PEAK_RSS = """
+import sys
+from workbench.cli import main
+status = main(sys.argv[1:])
+with open("/proc/self/status") as fh:  # VmHWM: this program's peak (ru_maxrss would include
+    hwm = [ln for ln in fh if ln.startswith("VmHWM:")]  # the forking parent's, before exec)
+print(int(hwm[0].split()[1]) if hwm else -1, file=sys.stderr)
+sys.exit(status)
+"""
+
+
 def peak_rss_of_run(scenario_path, duration_s: float, log_path) -> tuple[float, float]:
     """``workbench run`` of ``scenario_path`` for ``duration_s`` with its full log, in a child
     process: (peak resident memory [MiB], wall seconds)."""
-    cmd = [sys.executable, "-m", "workbench.cli", "run", str(scenario_path), "--set",
+    cmd = [sys.executable, "-c", _PEAK_RSS, "run", str(scenario_path), "--set",
            f"duration_s={duration_s!r}", "--out", str(log_path), "--force"]
     t0 = time.perf_counter()
-    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
-    _, status, usage = os.wait4(proc.pid, 0)
+    out = subprocess.run(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
     wall = time.perf_counter() - t0
-    proc.returncode = os.waitstatus_to_exitcode(status)
-    if proc.returncode != 0:
-        raise WorkbenchError(f"memory run failed: {proc.stderr.read().decode().strip()}")
-    return usage.ru_maxrss / 1024.0, wall  # ru_maxrss is in KiB on Linux
+    lines = out.stderr.strip().splitlines()
+    if out.returncode != 0 or not lines or not lines[-1].lstrip("-").isdigit():
+        raise WorkbenchError(f"memory run failed: {out.stderr.strip()}")
+    return int(lines[-1]) / 1024.0, wall  # VmHWM is in KiB
 
 
 @entry("memory_1h_logged", "peak resident memory of a 1 h closed-loop run at 1 kHz, fully "
@@ -422,6 +432,37 @@ def _bench_memory(ctx: Context) -> list[Result]:
         Result(f"memory_{label}_logged_log_size", size, "MB"),
         Result(f"memory_{label}_logged_wall", wall, "s"),
     ]
+
+
+@entry("sweep", "10 000 closed-loop 20 s runs on local workers; Dask 2 vs 1 workers; task "
+       "overhead")
+def _bench_sweep(ctx: Context) -> list[Result]:
+    """:mod:`workbench.sweep_bench`: the whole sweep as a user runs it (pool start-up and
+    validation included; quick: 200 runs), a Dask ``LocalCluster`` on 127.0.0.1 of 1 and of 2
+    workers (warmed up), and what a task costs besides its runs, local processes vs Dask."""
+    from workbench import sweep_bench as sb
+
+    thr = sb.sweep_throughput(n=200 if ctx.quick else 10_000)
+    dsk = sb.dask_scaling(n=80 if ctx.quick else 800)
+    ovh = sb.task_overhead(quick=ctx.quick)
+    n = thr["runs"]
+    res = [Result(f"sweep_{n}_runs_of_20s_wall", thr["seconds"], "s"),
+           Result("sweep_runs_per_s", thr["runs_per_s"], "runs/s"),
+           Result("dask_1_worker_runs_per_s", dsk["workers_1"]["runs_per_s"], "runs/s"),
+           Result("dask_2_workers_runs_per_s", dsk["workers_2"]["runs_per_s"], "runs/s",
+                  "dask_1_worker_runs_per_s", dsk["ratio"]),
+           _with_target(Result("dask_2_vs_1_worker_speedup", dsk["ratio"], "x",
+                               "dask_1_worker_runs_per_s", dsk["ratio"]), ">=", 1.7),
+           Result("task_overhead_local_empty_task", ovh["local"]["empty_task_ms"] / 1e3, "s"),
+           Result("task_overhead_dask_empty_task", ovh["dask"]["empty_task_ms"] / 1e3, "s",
+                  "task_overhead_local_empty_task", ovh["dask_over_local_empty_task"]),
+           Result(f"task_overhead_local_per_point_batch_{sb.BATCHED}",
+                  ovh["local"][f"empty_point_ms_batch_{sb.BATCHED}"] / 1e3, "s"),
+           Result(f"task_overhead_dask_per_point_batch_{sb.BATCHED}",
+                  ovh["dask"][f"empty_point_ms_batch_{sb.BATCHED}"] / 1e3, "s")]
+    if n >= 10_000:
+        _with_target(res[0], "<=", 120.0)
+    return res
 
 
 # --------------------------------------------------------------------------------------------

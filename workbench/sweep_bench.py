@@ -92,12 +92,13 @@ def local_cluster(workers: int):
 def dask_scaling(quick: bool = False, n: int | None = None, duration_s: float = 20.0) -> dict:
     """Runs/s of a sweep on a LocalCluster of 1 and of 2 workers (warmed up), and their ratio
     (the issue's target: ≥ 1.7)."""
-    n = n or (40 if quick else 400)
+    n = n or (40 if quick else 800)
     out = {"runs": n, "duration_s": duration_s}
     for k in (1, 2):
         with local_cluster(k) as pool:
             _warm(pool)
-            res, _ = _sweep(pool, n, duration_s, batch=max(1, n // (8 * k)))
+            # about 20 tasks per worker: the last task's tail is a small part of the sweep
+            res, _ = _sweep(pool, n, duration_s, batch=max(1, n // (20 * k)))
             out[f"workers_{k}"] = {"seconds": res.seconds, "runs_per_s": n / res.seconds,
                                    "tasks": res.tasks}
     out["ratio"] = out["workers_2"]["runs_per_s"] / out["workers_1"]["runs_per_s"]
