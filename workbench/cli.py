@@ -205,6 +205,9 @@ def build_parser() -> argparse.ArgumentParser:
                      "fast 3×SISO plant and its multibody check, scenarios, MCAP logs, benchmarks.",
                      formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
+    parser.add_argument("--plugin", action="append", metavar="NAME",
+                        help="load the installed component plugin NAME (entry-point group "
+                        "satcom_workbench.components) before the command (repeatable)")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
 
     p = sub.add_parser("validate", help="reproduce the paper's SISO vs multibody comparison",
@@ -429,6 +432,10 @@ def main(argv=None) -> int:
     try:
         parser = build_parser()
         args = parser.parse_args(argv)
+        if args.plugin:
+            from workbench.registry import load_plugins
+
+            load_plugins(args.plugin)
         if args.command is None:
             parser.print_help()
             return 2

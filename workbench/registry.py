@@ -7,7 +7,8 @@ section and a name nobody registered is an error naming the known ones. The runn
 built components, so adding one never touches the runner.
 
 Components are looked up in the packages that define them (``estimators``, ``controllers``,
-``workbench.sensors``), imported on first use.
+``workbench.sensors``), imported on first use; third-party components come from installed
+entry points named on the command line (:func:`load_plugins`), never from a file's contents.
 """
 
 from __future__ import annotations
@@ -75,6 +76,36 @@ class Registry:
         except KeyError:
             known = ", ".join(self._items) or "none registered yet"
             raise WorkbenchError(f"unknown {self.kind} {name!r} (known: {known})") from None
+
+
+PLUGIN_GROUP = "satcom_workbench.components"
+"""Entry-point group of installed third-party components (``[project.entry-points]`` of a
+package): each entry point names a module that registers components when imported."""
+
+
+def load_plugins(names) -> list[str]:
+    """Import the installed component plugins called ``names`` (``workbench --plugin NAME``).
+
+    Only entry points of :data:`PLUGIN_GROUP` that are named here are loaded: nothing in a scenario
+    or a log ever selects code to import. Returns the modules loaded.
+    """
+    from importlib.metadata import entry_points
+
+    found = {ep.name: ep for ep in entry_points(group=PLUGIN_GROUP)}
+    loaded = []
+    for name in names:
+        ep = found.get(name)
+        if ep is None:
+            known = ", ".join(sorted(found)) or "none installed"
+            raise WorkbenchError(f"--plugin {name}: no installed component plugin of that name "
+                                 f"(entry-point group {PLUGIN_GROUP!r}; installed: {known})")
+        try:
+            ep.load()
+        except Exception as exc:  # a broken plugin is the user's to fix: say which and why
+            raise WorkbenchError(f"--plugin {name}: importing {ep.value} failed: "
+                                 f"{type(exc).__name__}: {exc}") from None
+        loaded.append(ep.value)
+    return loaded
 
 
 SENSORS = Registry("sensor", ("workbench.sensors",))
