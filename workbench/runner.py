@@ -189,7 +189,7 @@ def run_chunk(k0, n, dt, law, pp, x, coupling, dh, exo,
     ``e = bus[est_cols[j]] − bus[truth_cols[j]]`` (angles, ``wrap[j] == 1``, the shorter way
     round) — the estimate KPIs without keeping per-sample errors.
 
-    ``rec_cols``: the bus entries copied into a record row (the same columns of ``rec``); empty:
+    ``rec_cols``: the bus entries copied into a record row (``rec`` has that many columns); empty:
     the whole bus. A run that is neither logged nor kept records only what its KPIs read.
 
     ``x = [q(3), qd(3)]`` and ``ring`` (controller-output delay line) are updated in place.
@@ -281,8 +281,8 @@ def run_chunk(k0, n, dt, law, pp, x, coupling, dh, exo,
                 for j in range(bus.shape[0]):
                     rec[row, j] = bus[j]
             else:
-                for j in rec_cols:
-                    rec[row, j] = bus[j]
+                for m in range(rec_cols.size):
+                    rec[row, m] = bus[rec_cols[m]]
             row += 1
             for j in range(est_cols.size):
                 e = bus[est_cols[j]] - bus[truth_cols[j]]
@@ -598,12 +598,15 @@ class _Run:
         self.bus = np.zeros(layout.size)
         self.ring = np.zeros((self.ctrl.latency + 1, 3))
         self.chunk = max(rec_every, int(chunk_seconds * plant_hz) // rec_every * rec_every)
-        shape = (self.chunk // rec_every + 1, layout.size)
-        self.rec = record if record is not None and record.shape == shape else np.empty(shape)
-        # Neither logged nor kept: only what the KPIs read is recorded (the rest of the row is
-        # never looked at).
-        self.rec_cols = np.zeros(0, dtype=np.int64) if (keep or log_path is not None) else \
+        # Neither logged nor kept: a narrow record of what the KPIs read (time, torque, pointing
+        # error) — a whole bus row per step would be ~20 times the memory traffic.
+        full = keep or log_path is not None
+        self.rec_cols = np.zeros(0, dtype=np.int64) if full else \
             np.array([B.TIME, B.TAU, B.TAU + 1, B.TAU + 2, B.POINTING_ERROR], dtype=np.int64)
+        self.col = {c: c for c in (B.TIME, B.TAU, B.POINTING_ERROR)} if full else \
+            {B.TIME: 0, B.TAU: 1, B.POINTING_ERROR: 4}
+        shape = (self.chunk // rec_every + 1, layout.size if full else self.rec_cols.size)
+        self.rec = record if record is not None and record.shape == shape else np.empty(shape)
         self.recorder = None
         if log_path is not None:
             from workbench.log import Recorder
@@ -650,14 +653,15 @@ class _Run:
         self.t_done = (k0 + n) * dt  # simulated so far (the log follows once this part is written)
         # A view of the reused record buffer: only what is kept past this chunk is copied.
         rows_ = self.rec[:rows].copy() if self.keep else self.rec[:rows]
-        part = {"bus": rows_, "boresight": rows_[:, B.BORESIGHT:B.BORESIGHT + 3],
-                "pointing_error": rows_[:, B.POINTING_ERROR]}
-        if self.recorder is not None or self.keep:  # per-sample errors only where they are used
+        c = self.col
+        part = {"bus": rows_, "pointing_error": rows_[:, c[B.POINTING_ERROR]]}
+        if self.recorder is not None or self.keep:  # full rows: per-sample errors, boresight
+            part["boresight"] = rows_[:, B.BORESIGHT:B.BORESIGHT + 3]
             part["estimate_errors"] = estimate_errors(rows_, comps, self.layout)
-        part["tx"] = self.mute.update(rows_[:, B.TIME], np.degrees(part["pointing_error"]))
+        part["tx"] = self.mute.update(rows_[:, c[B.TIME]], np.degrees(part["pointing_error"]))
         self.errors.append(part["pointing_error"].copy())
-        self.taus.append(rows_[:, B.TAU:B.TAU + 3].copy())
-        self.times.append(rows_[:, B.TIME].copy())
+        self.taus.append(rows_[:, c[B.TAU]:c[B.TAU] + 3].copy())
+        self.times.append(rows_[:, c[B.TIME]].copy())
         self.txs.append(part["tx"])
         if self.recorder is not None:
             from workbench.log.runlog import write_part
