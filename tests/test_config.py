@@ -1,5 +1,6 @@
 """Scenario files: strict validation with one-line errors, overrides, resolved round trip."""
 
+import re
 import tomllib
 from pathlib import Path
 
@@ -105,3 +106,18 @@ def test_degrees_only_in_deg_keys():
 def test_in_memory_scenario_errors_name_the_source():
     with pytest.raises(ConfigError, match=r"^<demo>: seed: Input should be greater"):
         scenario_from_dict({"seed": -4}, "demo")
+
+
+@pytest.mark.parametrize("data,where", [
+    ({"duration_s": True}, "duration_s: expected a number, got true (a boolean)"),
+    ({"seed": False}, "seed: expected a number, got false (a boolean)"),
+    ({"antenna": {"inertia_kg_m2": [1.0, True, 2.0]}},
+     "antenna: inertia_kg_m2: expected a number, got [1.0, true, 2.0] (a boolean)"),
+])
+def test_a_boolean_is_not_a_number(data, where):
+    """TOML's true/false in a numeric key is a mistake (pydantic would read it as 1 / 0)."""
+    from workbench.config import scenario_from_dict
+
+    with pytest.raises(ConfigError, match=re.escape(where)):
+        scenario_from_dict(data)
+    scenario_from_dict({"antenna": {"base_coupling": False}})  # a real boolean key is fine

@@ -12,9 +12,18 @@ Units: SI everywhere, except that angles in the file are in degrees and then the
 from __future__ import annotations
 
 import math
+import typing
 from typing import Annotated
 
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import BaseModel, ConfigDict, Field, model_validator
+from pydantic_core import PydanticCustomError
+
+
+def _admits_bool(annotation) -> bool:
+    """Whether a field's type accepts ``true`` / ``false`` (``bool`` anywhere in it)."""
+    if annotation is bool:
+        return True
+    return any(_admits_bool(a) for a in typing.get_args(annotation))
 
 
 class Section(BaseModel):
@@ -22,6 +31,22 @@ class Section(BaseModel):
 
     model_config = ConfigDict(extra="forbid", frozen=True, validate_default=True,
                               allow_inf_nan=False)
+
+    @model_validator(mode="before")
+    @classmethod
+    def _no_booleans_for_numbers(cls, data):
+        # pydantic reads true as 1 for a number; in a scenario file that is a mistake
+        if isinstance(data, dict):
+            for key, value in data.items():
+                field = cls.model_fields.get(key)
+                if field is None or _admits_bool(field.annotation):
+                    continue
+                items = value if isinstance(value, (list, tuple)) else [value]
+                if any(isinstance(v, bool) for v in items):
+                    raise PydanticCustomError(
+                        "bool_not_number", "{key}: expected a number, got {value} (a boolean)",
+                        {"key": key, "value": str(value).lower()})
+        return data
 
 
 def rad(deg: float) -> float:
