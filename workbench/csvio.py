@@ -12,7 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
-from workbench.errors import WorkbenchError
+from workbench.errors import WorkbenchError, read_user_file
 
 
 class Table(dict):
@@ -29,15 +29,7 @@ def _read_text(path: Path, recover: bool) -> tuple[str, str | None]:
     """The file's text (gunzipped); with ``recover``, the intact start of a damaged file."""
     import zlib
 
-    try:
-        with open(path, "rb") as fh:
-            raw = fh.read()
-    except FileNotFoundError:
-        raise WorkbenchError(f"{path}: no such file") from None
-    except IsADirectoryError:
-        raise WorkbenchError(f"{path}: is a directory, not a CSV file") from None
-    except OSError as exc:
-        raise WorkbenchError(f"{path}: cannot read ({exc.strerror or exc})") from None
+    raw = read_user_file(path, "CSV file")
     damage = None
     if raw[:2] == b"\x1f\x8b":
         parts, rest = [], raw

@@ -9,6 +9,21 @@ class WorkbenchError(Exception):
     """A mistake in what the user gave us (a parameter, a file, a command-line value)."""
 
 
+def read_user_file(path, what: str, size: int = -1) -> bytes:
+    """The bytes of a file the user named (the first ``size`` bytes; all with ``-1``), or one
+    :class:`WorkbenchError` line: ``<path>: no such file`` / ``is a directory, not a <what>`` /
+    ``cannot read (<reason>)``."""
+    try:
+        with open(path, "rb") as fh:
+            return fh.read(size)
+    except FileNotFoundError:
+        raise WorkbenchError(f"{path}: no such file") from None
+    except IsADirectoryError:
+        raise WorkbenchError(f"{path}: is a directory, not a {what}") from None
+    except OSError as exc:
+        raise WorkbenchError(f"{path}: cannot read ({exc.strerror or exc})") from None
+
+
 class ParameterError(WorkbenchError, ValueError):
     """A numeric parameter is out of its valid range; the message names the parameter."""
 

@@ -27,7 +27,7 @@ import numpy as np
 
 import workbench._numba_cache  # noqa: F401  (before any @njit: cross-file stale-cache safety)
 from workbench import bus as B
-from workbench.errors import WorkbenchError
+from workbench.errors import WorkbenchError, read_user_file
 
 FORMATS = ("csv", "ros2", "workbench")
 
@@ -39,15 +39,7 @@ def sniff_format(path: Path, recover: bool = False) -> str:
     (then the schemas come from the records before the damage)."""
     from workbench.log.scan import MAGIC
 
-    try:
-        with open(path, "rb") as fh:
-            head = fh.read(len(MAGIC))
-    except FileNotFoundError:
-        raise WorkbenchError(f"{path}: no such file") from None
-    except IsADirectoryError:
-        raise WorkbenchError(f"{path}: is a directory, not a log") from None
-    except OSError as exc:
-        raise WorkbenchError(f"{path}: cannot read ({exc.strerror or exc})") from None
+    head = read_user_file(path, "log", len(MAGIC))
     if head[:1] == MAGIC[:1] and MAGIC.startswith(head):
         from workbench.log.reader import schema_names
 

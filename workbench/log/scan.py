@@ -20,7 +20,7 @@ import zlib
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from workbench.errors import WorkbenchError
+from workbench.errors import WorkbenchError, read_user_file
 
 MAGIC = b"\x89MCAP0\r\n"
 RECOVER_HINT = "`--recover` (workbench info, workbench replay) reads the messages before the damage"
@@ -170,15 +170,10 @@ class Structure:
 
 def _head(path) -> tuple[Path, int]:
     p = Path(path)
-    if not p.exists():
-        raise WorkbenchError(f"{p}: no such file")
-    if not p.is_file():
-        raise WorkbenchError(f"{p}: not a file")
+    head = read_user_file(p, "log", len(MAGIC))
     size = p.stat().st_size
     if size == 0:
         raise NotMcap(f"{p}: empty file (0 bytes), not an MCAP log")
-    with open(p, "rb") as f:
-        head = f.read(len(MAGIC))
     if head != MAGIC:
         if MAGIC.startswith(head):
             raise DamagedLog(p, f"truncated MCAP log: only {size} bytes, cut inside the file's "
