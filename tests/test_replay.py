@@ -7,6 +7,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from ros2_imu import IMU_MSGDEF
 from workbench.cli import main
 from workbench.config import scenario_from_dict
 from workbench.errors import WorkbenchError
@@ -79,35 +80,6 @@ def test_csv_import_round_trips(tmp_path):
     np.testing.assert_array_equal(rec.accel, accel)
     np.testing.assert_array_equal(rec.q_ref, q)
     assert rec.valid.all()
-
-
-IMU_MSGDEF = """std_msgs/Header header
-geometry_msgs/Quaternion orientation
-float64[9] orientation_covariance
-geometry_msgs/Vector3 angular_velocity
-float64[9] angular_velocity_covariance
-geometry_msgs/Vector3 linear_acceleration
-float64[9] linear_acceleration_covariance
-================================================================================
-MSG: std_msgs/Header
-builtin_interfaces/Time stamp
-string frame_id
-================================================================================
-MSG: builtin_interfaces/Time
-int32 sec
-uint32 nanosec
-================================================================================
-MSG: geometry_msgs/Quaternion
-float64 x
-float64 y
-float64 z
-float64 w
-================================================================================
-MSG: geometry_msgs/Vector3
-float64 x
-float64 y
-float64 z
-"""
 
 
 def test_ros2_bag_import_round_trips(tmp_path):
