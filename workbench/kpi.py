@@ -111,18 +111,15 @@ def estimate_kpis(errors: dict) -> dict:
     """RMS, max and mean (bias) of estimate errors per axis; angles and rates in degrees.
 
     ``errors`` maps ``"<slot>.<group>"`` (e.g. ``"estimator.angle"``) to ``estimate − truth``
-    (n, 3) in rad or rad/s.
+    (n, 3) in rad or rad/s. The statistics go through :func:`estimate_kpis_from_sums`, as a
+    streamed run's do.
     """
-    out = {}
-    for name, err in errors.items():
-        slot, group = name.split(".", 1)
-        unit = "deg_s" if group == "rate" else "deg"
-        e = np.degrees(np.asarray(err, dtype=float))
-        for i, axis in enumerate(AXES):
-            out[f"{slot}_{group}_rmse_{axis}_{unit}"] = float(np.sqrt(np.mean(e[:, i] ** 2)))
-            out[f"{slot}_{group}_max_{axis}_{unit}"] = float(np.max(np.abs(e[:, i])))
-            out[f"{slot}_{group}_bias_{axis}_{unit}"] = float(np.mean(e[:, i]))
-    return out
+    sums = []
+    for err in errors.values():
+        e = np.asarray(err, dtype=float)
+        sums += [(np.sum(e[:, i]), np.sum(e[:, i] ** 2), np.max(np.abs(e[:, i])), e.shape[0])
+                 for i in range(len(AXES))]
+    return estimate_kpis_from_sums([(name,) for name in errors], np.array(sums).reshape(-1, 4))
 
 
 def estimate_kpis_from_sums(groups, sums) -> dict:

@@ -37,7 +37,7 @@ from workbench import bus as B
 B.check_layout("workbench.runner", (0, 1, 4, 7, 10, 13, 16, 19, 22, 25, 28, 31, 32, 41, 50))
 from workbench.errors import Diverged, Terminated, WorkbenchError
 from workbench.inputs import open_loop_torque, read_torque_table
-from workbench.kinematics_nb import chain_frames, pack_dh, rpy_rotation
+from workbench.kinematics_nb import chain_frames, pack_dh, rpy_rotation, wrap
 from workbench.plant.siso import net_torque, pack_params, step_axis
 
 CHUNK_SECONDS = 10.0
@@ -178,7 +178,7 @@ def run_chunk(k0, n, dt, law, pp, x, coupling, dh, exo,
               trk_step, trk_f, trk_i, trk_s, trk_every,
               ctrl_step, ctrl_f, ctrl_i, ctrl_s, ctrl_every,
               ring, latency, bus, rec_every, rec, pointing, rate_limit, status,
-              est_cols, truth_cols, wrap, sums, rec_cols):
+              est_cols, truth_cols, angle, sums, rec_cols):
     """Advance ``n`` plant steps from global step ``k0``; returns the number of record rows.
 
     Divergence: when a step leaves an axis with a non-finite state or a rate beyond
@@ -186,7 +186,7 @@ def run_chunk(k0, n, dt, law, pp, x, coupling, dh, exo,
     ``status = [k, axis]`` (``status[0] = -1`` otherwise).
 
     Scored estimates: on log ticks, ``sums[j] += (e, e², —, 1)`` and ``sums[j, 2] = max |e|`` for
-    ``e = bus[est_cols[j]] − bus[truth_cols[j]]`` (angles, ``wrap[j] == 1``, the shorter way
+    ``e = bus[est_cols[j]] − bus[truth_cols[j]]`` (angles, ``angle[j] == 1``, the shorter way
     round) — the estimate KPIs without keeping per-sample errors.
 
     ``rec_cols``: the bus entries copied into a record row (``rec`` has that many columns); empty:
@@ -286,8 +286,8 @@ def run_chunk(k0, n, dt, law, pp, x, coupling, dh, exo,
             row += 1
             for j in range(est_cols.size):
                 e = bus[est_cols[j]] - bus[truth_cols[j]]
-                if wrap[j] == 1 and not -math.pi <= e < math.pi:
-                    e -= 2.0 * math.pi * math.floor((e + math.pi) / (2.0 * math.pi))
+                if angle[j] == 1 and not -math.pi < e <= math.pi:
+                    e = wrap(e)
                 sums[j, 0] += e
                 sums[j, 1] += e * e
                 if not abs(e) <= sums[j, 2]:  # a NaN error makes the max NaN too
@@ -616,11 +616,10 @@ class _Run:
             self.recorder.write_static_geometry(plant.dh)
         self.parts, self.errors, self.taus, self.times, self.txs = [], [], [], [], []
         self.scored = scored_columns(components, layout)
-        cols = [c for group in self.scored for c in zip(*group[1:])]
-        self.scored_arrays = (np.array([c[0] for c in cols], dtype=np.int64),
-                              np.array([c[1] for c in cols], dtype=np.int64),
-                              np.array([c[2] for c in cols], dtype=np.int64))
-        self.est_sums = np.zeros((sum(len(c[1]) for c in self.scored), 4))
+        # estimate columns, truth columns, angle flags: all groups end to end, for the loop
+        self.scored_arrays = tuple(np.array([c for g in self.scored for c in g[k]], dtype=np.int64)
+                                   for k in (1, 2, 3))
+        self.est_sums = np.zeros((self.scored_arrays[0].size, 4))
         self.mute = MuteLogic(**cfg.compliance.model_dump())
         self.rate_limit = np.full(3, np.radians(cfg.antenna.max_rate_deg_s))
         self.status = np.full(2, -1, dtype=np.int64)
@@ -721,8 +720,9 @@ class _Run:
 
 
 def scored_columns(components, layout) -> list[tuple[str, list, list, list]]:
-    """The scored estimate groups: ``(name, estimate columns, truth columns, wrap flags)`` per
-    group, e.g. ``("estimator.angle", [40, 41, 42], [1, 2, 3], [1, 1, 1])`` (angles wrap)."""
+    """The scored estimate groups: ``(name, estimate columns, truth columns, angle flags)``, e.g.
+    ``("estimator.angle", [40, 41, 42], [1, 2, 3], [1, 1, 1])`` (an angle's error is taken the
+    shorter way round)."""
     out = []
     for comp in components:
         if not comp.truth or not comp.slots:
@@ -745,19 +745,13 @@ def estimate_errors(rows, components, layout, truth_rows=None) -> dict:
     """
     truth_rows = rows if truth_rows is None else truth_rows
     out = {}
-    for comp in components:
-        if not comp.truth or not comp.slots:
-            continue
-        slot = comp.slots[0]
-        for prefix, truth_name in comp.truth.items():
-            cols = [slot.offset + j for j, c in enumerate(slot.columns)
-                    if c.startswith(prefix + "_")]
-            contiguous = cols == list(range(cols[0], cols[0] + len(cols)))
-            est = rows[:, cols[0]:cols[0] + len(cols)] if contiguous else rows[:, cols]
-            err = est - truth_rows[:, layout.get(truth_name).slice]
-            if truth_name == "q":  # angles: the shorter way round, into [−π, π)
-                err -= 2 * np.pi * np.floor((err + np.pi) / (2 * np.pi))  # (a floor, not a slow %)
-            out[f"{slot.name}.{prefix}"] = err
+    for name, est, truth, angle in scored_columns(components, layout):
+        # contiguous columns (the usual case) as slices: views, not fancy-index copies
+        e = rows[:, est[0]:est[-1] + 1] if est == list(range(est[0], est[-1] + 1)) else rows[:, est]
+        err = e - truth_rows[:, truth[0]:truth[-1] + 1]
+        if angle[0]:  # angles: the shorter way round, into [−π, π) (a floor, not a slow %)
+            err -= 2 * np.pi * np.floor((err + np.pi) / (2 * np.pi))
+        out[name] = err
     return out
 
 
