@@ -156,6 +156,28 @@ def _score_pointing(bus, R, pointing):
 
 
 @nb.njit(cache=True, inline="always")
+def chain_truth(dh, q0, q1, q2, out):
+    """``R_vehicle_dish`` and the joint axes at the true angles into the truth block ``out`` (the
+    bus, or a truth row), at :data:`~workbench.bus.R_VD` and :data:`~workbench.bus.JOINT_AXES`;
+    returned too, as tuples."""
+    R, z0, z1, z2 = chain_frames(dh, 0, q0, q1, q2)
+    for c in range(9):
+        out[B.R_VD + c] = R[c]
+    for c in range(3):
+        out[B.JOINT_AXES + c] = z0[c]
+        out[B.JOINT_AXES + 3 + c] = z1[c]
+        out[B.JOINT_AXES + 6 + c] = z2[c]
+    return R, z0, z1, z2
+
+
+@nb.njit(cache=True)
+def fill_chain_truth(dh, rows):
+    """:func:`chain_truth` for every truth row (offline driving of sensors)."""
+    for r in range(rows.shape[0]):
+        chain_truth(dh, rows[r, B.Q], rows[r, B.Q + 1], rows[r, B.Q + 2], rows[r])
+
+
+@nb.njit(cache=True, inline="always")
 def _due(k0, every):
     """The first step ``k ≥ k0`` with ``k % every == 0``."""
     return (k0 + every - 1) // every * every
@@ -220,13 +242,7 @@ def run_chunk(k0, n, dt, law, pp, x, coupling, dh, exo,
             bus[B.VEH_ACCEL + a] = exo[i, 12 + a]
         # The chain at the step's true angles, once for everyone: the sensors read it from the
         # truth block, the coupling and the scoring use it here.
-        R, z0, z1, z2 = chain_frames(dh, 0, x[0], x[1], x[2])
-        for c in range(9):
-            bus[B.R_VD + c] = R[c]
-        for c in range(3):
-            bus[B.JOINT_AXES + c] = z0[c]
-            bus[B.JOINT_AXES + 3 + c] = z1[c]
-            bus[B.JOINT_AXES + 6 + c] = z2[c]
+        R, z0, z1, z2 = chain_truth(dh, x[0], x[1], x[2], bus)
         if k == n0:
             s0_step(s0_f, s0_i, s0_s, bus, k)
             n0 += s0_every

@@ -96,7 +96,7 @@ SE_C0 = 1  # 3: counts at the first sample (incremental)
 # -------------------------------------------------------------------------------------- kinematics
 # The compiled DH kinematics are shared with the runner and the estimators.
 from workbench.kinematics_nb import (  # noqa: E402,F401
-    _cross, _identity, _link, chain_frames, dish_rotation, rpy_to_matrix)
+    _cross, _identity, _link, dish_rotation, rpy_to_matrix)
 
 
 @nb.njit(cache=True, inline="always")
@@ -313,19 +313,6 @@ def add_gauss_markov(w, phi, c, sigma, first, state, rows):
             b = sigma * w[j, c_] if (first and j == 0) else phi * b + c * w[j, c_]
             rows[j, c_] += b
         state[c_] = b
-
-
-@nb.njit(cache=True)
-def fill_chain_truth(dh, rows):
-    """``rows[:, R_VD:…]`` and ``rows[:, JOINT_AXES:…]`` from ``rows[:, Q:Q+3]`` (offline truth)."""
-    for r in range(rows.shape[0]):
-        R, z0, z1, z2 = chain_frames(dh, 0, rows[r, B.Q], rows[r, B.Q + 1], rows[r, B.Q + 2])
-        for c in range(9):
-            rows[r, B.R_VD + c] = R[c]
-        for c in range(3):
-            rows[r, B.JOINT_AXES + c] = z0[c]
-            rows[r, B.JOINT_AXES + 3 + c] = z1[c]
-            rows[r, B.JOINT_AXES + 6 + c] = z2[c]
 
 
 @nb.njit(cache=True)

@@ -89,11 +89,12 @@ def with_chain_truth(truth: np.ndarray, dh=None) -> np.ndarray:
     (default the paper's chain)."""
     from workbench.kinematics import DHParams
     from workbench.kinematics_nb import pack_dh
+    from workbench.runner import fill_chain_truth
 
     dh = pack_dh(DHParams.paper()) if dh is None else np.asarray(dh, dtype=float)
     out = np.zeros((truth.shape[0], max(B.TRUTH_SIZE, truth.shape[1])))
     out[:, :truth.shape[1]] = truth
-    K.fill_chain_truth(dh, out)
+    fill_chain_truth(dh, out)
     return out
 
 
