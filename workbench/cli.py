@@ -420,7 +420,7 @@ def main(argv=None) -> int:
     """Entry point of the ``workbench`` console script; returns the exit status."""
     import warnings
 
-    from workbench.errors import Diverged, StabilityWarning, Terminated, sigterm_raises
+    from workbench.errors import Diverged, StabilityWarning, Terminated, interruptible
 
     def one_line(message, category, filename, lineno, file=None, line=None):
         if issubclass(category, StabilityWarning):
@@ -439,7 +439,7 @@ def main(argv=None) -> int:
         if args.command is None:
             parser.print_help()
             return 2
-        with sigterm_raises():  # SIGTERM unwinds like Ctrl-C: logs are finalised on the way out
+        with interruptible():  # SIGTERM unwinds like Ctrl-C: logs are finalised on the way out
             status = args.func(args)
     except WorkbenchError as exc:
         print(f"error: {exc}", file=sys.stderr)

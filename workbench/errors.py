@@ -1,8 +1,12 @@
-"""The one exception family for user mistakes.
+"""How a run fails: the exception family for user mistakes, and the other ways a command ends.
 
-The CLI turns a :class:`WorkbenchError` into a single line ``error: <message>`` and exit status 2.
-Anything else that escapes is a bug and keeps its traceback.
+The CLI turns a :class:`WorkbenchError` into a single line ``error: <message>`` and exit status 2
+(:func:`read_user_file` gives the ones of a file that cannot be read); :class:`Diverged` ends a
+run with exit 1; :func:`interruptible` turns SIGINT / SIGTERM into exceptions that unwind (exit
+130 / 143). Anything else that escapes is a bug and keeps its traceback.
 """
+
+import contextlib
 
 
 class WorkbenchError(Exception):
@@ -46,28 +50,43 @@ class Diverged(Exception):
 
 class Terminated(BaseException):
     """SIGTERM, raised in the main thread like ``KeyboardInterrupt`` is for SIGINT (see
-    :func:`sigterm_raises`), so that ``finally`` blocks finalise what is being written."""
+    :func:`interruptible`), so that ``finally`` blocks finalise what is being written."""
 
 
-def _raise_terminated(signum, frame):
-    raise Terminated()
+_STOP: list = []
 
 
-class sigterm_raises:
-    """Context manager: inside it, SIGTERM raises :class:`Terminated` in the main thread."""
+@contextlib.contextmanager
+def interruptible():
+    """Inside it, SIGINT raises ``KeyboardInterrupt`` and SIGTERM :class:`Terminated` in the main
+    thread, and the signal is remembered: one that lands where Python swallows exceptions (a
+    weakref callback, a ``__del__``) still stops a loop that calls :func:`check_stop`. The CLI
+    runs every command inside it; sweeps and tunes check between tasks."""
+    import signal
+    import threading
 
-    def __enter__(self):
-        import signal
-        import threading
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
 
-        self._old = None
-        if threading.current_thread() is threading.main_thread():
-            self._old = signal.signal(signal.SIGTERM, _raise_terminated)
-        return self
+    def handler(signum, frame):
+        _STOP.append(signum)
+        check_stop()
 
-    def __exit__(self, *exc):
-        import signal
+    outer = list(_STOP)
+    _STOP.clear()
+    old = {s: signal.signal(s, handler) for s in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        yield
+    finally:
+        for s, h in old.items():
+            signal.signal(s, h)
+        _STOP[:] = outer
 
-        if self._old is not None:
-            signal.signal(signal.SIGTERM, self._old)
-        return False
+
+def check_stop():
+    """Raise for a signal received inside :func:`interruptible` (see there)."""
+    import signal
+
+    if _STOP:
+        raise KeyboardInterrupt() if _STOP[-1] == signal.SIGINT else Terminated()

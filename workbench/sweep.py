@@ -34,7 +34,7 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from workbench.errors import Terminated, WorkbenchError
+from workbench.errors import Terminated, WorkbenchError, check_stop, interruptible
 
 RESULTS = "results.csv"
 MANIFEST = "sweep.json"
@@ -460,40 +460,6 @@ def run_tasks(pool: Pool, fn, task_args, notify=None):
                 notify(f"a worker process died; restarting the pool and retrying "
                        f"{len(pending)} unfinished task(s)")
             pool.restart()
-
-
-_STOP: list = []
-
-
-@contextlib.contextmanager
-def interruptible():
-    """Inside it, SIGINT raises ``KeyboardInterrupt`` and SIGTERM
-    :class:`~workbench.errors.Terminated` in the main thread, and the signal is remembered: one
-    that lands where Python swallows exceptions (a weakref callback, a ``__del__``) still stops
-    the sweep at the next :func:`check_stop`, i.e. after the next finished task."""
-    import threading
-
-    if threading.current_thread() is not threading.main_thread():
-        yield
-        return
-
-    def handler(signum, frame):
-        _STOP.append(signum)
-        check_stop()
-
-    _STOP.clear()
-    old = {s: signal.signal(s, handler) for s in (signal.SIGINT, signal.SIGTERM)}
-    try:
-        yield
-    finally:
-        for s, h in old.items():
-            signal.signal(s, h)
-
-
-def check_stop():
-    """Raise for a signal received inside :func:`interruptible` (see there)."""
-    if _STOP:
-        raise KeyboardInterrupt() if _STOP[-1] == signal.SIGINT else Terminated()
 
 
 def progress_bar(total: int, desc: str, enabled: bool = True):

@@ -23,14 +23,12 @@ import time
 import warnings
 from pathlib import Path
 
-from workbench.errors import Terminated, WorkbenchError
+from workbench.errors import Terminated, WorkbenchError, check_stop, interruptible
 from workbench.sweep import (
     CONNECT_TIMEOUT_S,
     Run,
-    check_stop,
     evaluate_task,
     format_value,
-    interruptible,
     kpi_checker,
     make_tasks,
     open_pool,
