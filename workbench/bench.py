@@ -48,6 +48,7 @@ class Result:
     target: str | None = None
     met: bool | None = None
     normalised: float | None = None
+    interpreted: bool = False  # a plain-Python workload: normalised by the Python calibration
 
 
 @dataclass
@@ -150,7 +151,7 @@ def _bench_siso_vs_multibody(ctx: Context) -> list[Result]:
     ratio = mj_s / siso_s
     return [
         Result("multibody_validation_run", mj_s, "s"),
-        Result("python_rk4_validation_run", py_s, "s"),
+        Result("python_rk4_validation_run", py_s, "s", interpreted=True),
         _with_target(Result("siso_validation_run", siso_s, "s", "multibody_validation_run",
                             ratio), "<=", 2e-3),
         _with_target(Result("siso_vs_multibody", ratio, "x", "multibody_validation_run", ratio),
@@ -176,7 +177,7 @@ def _bench_batch(ctx: Context) -> list[Result]:
     t_py = median_time(lambda: python_rk4_reference(tau_py, dt, np.ones(3), np.full(3, 0.2),
                                                     np.full(3, 10.0)), 1 if ctx.quick else 3, 0)
     py_rate = tau_py.size / t_py
-    results = [Result("python_rk4_axis_steps_per_s", py_rate, "axis-steps/s")]
+    results = [Result("python_rk4_axis_steps_per_s", py_rate, "axis-steps/s", interpreted=True)]
     sizes = (1, 100, 1000) if ctx.quick else (1, 100, 10_000)
     for n in sizes:
         steps = 20_000 if n <= 100 else 2_000
@@ -303,7 +304,7 @@ def _bench_estimators(ctx: Context) -> list[Result]:
             kf.update(z[k])
 
     base = m / median_time(filterpy_loop, 1 if ctx.quick else 3, warmup=0)
-    results = [Result("filterpy_kalman_samples_per_s", base, "samples/s")]
+    results = [Result("filterpy_kalman_samples_per_s", base, "samples/s", interpreted=True)]
     xs, vs = np.empty((n, 3, 3)), np.empty((n, 3, 3))
     out = np.empty((n, 3, 3))
     a = complementary_gain(2.0, dt)
@@ -342,7 +343,7 @@ def _bench_closed_loop(ctx: Context) -> list[Result]:
     short = 1.0 if ctx.quick else 3.0
     python_s = median_time(lambda: baseline.run(scenario, short), 1, warmup=0) * 60.0 / short
     return [
-        Result("closed_loop_python_realtime_factor", 60.0 / python_s, "x"),
+        Result("closed_loop_python_realtime_factor", 60.0 / python_s, "x", interpreted=True),
         _with_target(Result("closed_loop_realtime_factor", 60.0 / compiled, "x",
                             "closed_loop_python_realtime_factor", python_s / compiled),
                      ">=", 1000.0),
@@ -519,12 +520,11 @@ def _timed(fn) -> float:
 
 
 def normalise(result: Result, calibration: dict) -> None:
-    """Fill ``result.normalised`` (see :class:`Result`); Python-loop baselines use the Python
-    calibration, everything else the compiled one."""
+    """Fill ``result.normalised`` (see :class:`Result`); interpreted workloads (the plain-Python
+    baselines) use the Python calibration, everything else the compiled one."""
     if result.unit in NOT_SPEED:
         return
-    python = result.name.startswith(("python_", "filterpy_")) or "_python_" in result.name
-    c = calibration["python_s" if python else "compiled_s"]
+    c = calibration["python_s" if result.interpreted else "compiled_s"]
     result.normalised = result.value / c if result.unit in LOWER_IS_BETTER else result.value * c
 
 
