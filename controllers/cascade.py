@@ -12,7 +12,7 @@ Per axis, at the controller period ``T``::
 The rate ``ω_m`` (``rate_source``) is the estimator's ``rate_<axis>`` (``"auto"`` when an
 estimator is configured), or the joint rate reconstructed from the dish gyro and the base gyro
 (``"gyro"``: ``R_vd·ω_dish − ω_base = Σ z_j q̇_j`` at the measured angles,
-:func:`workbench.kinematics_nb.joint_rates`), or the truth ``q̇`` (``"truth"``).
+:func:`workbench.models.kinematics_nb.joint_rates`), or the truth ``q̇`` (``"truth"``).
 
 Vehicle-rate feed-forward. With a base gyro, ``ω_m`` is the rate *relative* to the vehicle, so
 the loop alone would let the dish turn with the vehicle until the position loop notices. The
@@ -26,7 +26,7 @@ is already inertial: feeding anything forward would count the vehicle twice); ``
 feeds ``q̇_ref`` (filtered derivative of ``Q_REF``) forward instead.
 
 Gains: given, or designed at build time from ``design = {rate_crossover_hz, rate_phase_margin_deg,
-position_crossover_hz}`` (:func:`controllers.design.design_cascade`).
+position_crossover_hz}`` (:func:`controllers.synthesis.design_cascade`).
 
 Slot ``controller``: ``error_<axis>`` [rad], ``rate_ref_<axis>``, ``rate_<axis>`` (the measured
 rate used), ``rate_ff_<axis>`` [rad/s], ``torque_i_<axis>`` (rate integrator) [N·m].
@@ -62,12 +62,12 @@ from controllers.common import (
     wrap,
 )
 from workbench import AXES
-from workbench import bus as B
+from workbench.sim import bus as B
 from workbench.errors import WorkbenchError
-from workbench.kinematics_nb import DH_SIZE, chain_frames, solve_axes
-from workbench.registry import CONTROLLERS
-from workbench.runner import Built
-from workbench.schema import Positive, Section, rad
+from workbench.models.kinematics_nb import DH_SIZE, chain_frames, solve_axes
+from workbench.components.registry import CONTROLLERS
+from workbench.sim.runner import Built
+from workbench.scenario.schema import Positive, Section, rad
 
 COLUMNS = [f"{g}_{a}" for g in ("error", "rate_ref", "rate", "rate_ff", "torque_i") for a in AXES]
 Margin = Annotated[float, Field(gt=0, lt=90)]
@@ -129,8 +129,8 @@ class CascadeLaw:
 
 
 def cascade_gains(cfg: CascadeConfig, models):
-    """Per-axis :class:`~controllers.design.CascadeGains`: the given ones, or designed."""
-    from controllers.design import CascadeGains, design_cascade
+    """Per-axis :class:`~controllers.synthesis.CascadeGains`: the given ones, or designed."""
+    from controllers.synthesis import CascadeGains, design_cascade
 
     if cfg.position_gain_per_s is not None:
         v = [per_axis(getattr(cfg, k) or 0.0) for k in
@@ -252,7 +252,7 @@ class CascadeReference:
 
     def joint_rates(self, theta, omega_dish, omega_base) -> np.ndarray:
         """Solve ``Z·q̇ = R_vd·ω_dish − ω_base`` (``Z``: joint axes as columns)."""
-        from workbench.kinematics import fkine, joint_frames
+        from workbench.models.kinematics import fkine, joint_frames
 
         Z = joint_frames(theta, self.dh)[:3, :3, 2].T
         R = fkine(theta, self.dh)[:3, :3]
@@ -358,7 +358,7 @@ def build_cascade(cfg: CascadeConfig, ctx) -> Built:
 
 def report(cfg: CascadeConfig, ctx):
     """Per-axis ``(gains dict, [LoopReport rate, LoopReport position])``."""
-    from controllers.design import CascadeGains
+    from controllers.synthesis import CascadeGains
     from controllers.report import cascade_reports
 
     every, T, latency = timing(cfg, ctx)

@@ -27,9 +27,9 @@ import numpy as np
 
 import workbench._numba_cache  # noqa: F401  (before any @njit: cross-file stale-cache safety)
 from workbench import AXES
-from workbench import bus as B
+from workbench.sim import bus as B
 from workbench.errors import WorkbenchError
-from workbench.schema import NonNegative, Positive, Section
+from workbench.scenario.schema import NonNegative, Positive, Section
 
 PerAxis = Union[Positive, tuple[Positive, Positive, Positive]]
 """One value for every axis, or three (azimuth, cross-level, elevation)."""
@@ -263,13 +263,13 @@ def friction_compensation(mode: str, coulomb: float, width: float, rate: float) 
 
 @dataclass
 class DesignContext:
-    """What a design report needs of a :class:`~workbench.runner.BuildContext` (no bus)."""
+    """What a design report needs of a :class:`~workbench.sim.runner.BuildContext` (no bus)."""
 
-    plant: object  # workbench.runner.Plant
+    plant: object  # workbench.sim.runner.Plant
     dt: float
     plant_hz: float
 
     def every(self, rate_hz: float, what: str) -> int:
-        from workbench.runner import every_from_rate
+        from workbench.sim.runner import every_from_rate
 
         return every_from_rate(rate_hz, self.plant_hz, what)

@@ -53,10 +53,10 @@ from controllers.common import (
     wrap,
 )
 from workbench import AXES
-from workbench import bus as B
-from workbench.registry import CONTROLLERS
-from workbench.runner import Built
-from workbench.schema import NonNegative, Positive, rad
+from workbench.sim import bus as B
+from workbench.components.registry import CONTROLLERS
+from workbench.sim.runner import Built
+from workbench.scenario.schema import NonNegative, Positive, rad
 
 COLUMNS = [f"{g}_{a}" for g in ("angle", "rate", "error", "integral", "ff") for a in AXES]
 TRUTH = {"angle": "q", "rate": "qd"}
@@ -111,7 +111,7 @@ def weights(cfg: LqgConfig, params) -> tuple[np.ndarray, np.ndarray]:
 
 
 def lqg_law(cfg: LqgConfig, params, dt: float, every: int, latency: int) -> LqgLaw:
-    from controllers.design import design_lqg
+    from controllers.synthesis import design_lqg
 
     T = every * dt
     q, r = weights(cfg, params)

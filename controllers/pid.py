@@ -14,7 +14,7 @@ with ``a = T_f/(T_f + T)`` (backward Euler: stable for any ``T_f``). The setpoin
 the reference relative to the first measured angle, so an absolute azimuth of 3 rad does not bias
 the P term; ``b_w = 1`` is the plain error PID. Gains are given (``kp_nm_per_rad`` …) or designed
 at build time from ``design = {crossover_hz = …, phase_margin_deg = …}`` by loop shaping on the
-sampled axis model (:func:`controllers.design.design_pid`; Coulomb friction ignored).
+sampled axis model (:func:`controllers.synthesis.design_pid`; Coulomb friction ignored).
 
 Slot ``controller``: ``error_<axis>`` [rad], ``p_<axis>``, ``i_<axis>``, ``d_<axis>``,
 ``ff_<axis>`` [N·m] (the terms before saturation).
@@ -52,10 +52,10 @@ from controllers.common import (
     wrap,
 )
 from workbench import AXES
-from workbench import bus as B
-from workbench.registry import CONTROLLERS
-from workbench.runner import Built
-from workbench.schema import Fraction, Positive, Section
+from workbench.sim import bus as B
+from workbench.components.registry import CONTROLLERS
+from workbench.sim.runner import Built
+from workbench.scenario.schema import Fraction, Positive, Section
 
 COLUMNS = [f"{g}_{a}" for g in ("error", "p", "i", "d", "ff") for a in AXES]
 Margin = Annotated[float, Field(gt=0, lt=90)]
@@ -117,8 +117,8 @@ class PidLaw:
 
 
 def pid_gains(cfg: PidConfig, models):
-    """Per-axis :class:`~controllers.design.PidGains`: the given ones, or designed."""
-    from controllers.design import PidGains, design_pid
+    """Per-axis :class:`~controllers.synthesis.PidGains`: the given ones, or designed."""
+    from controllers.synthesis import PidGains, design_pid
 
     if cfg.kp_nm_per_rad is not None:
         kp = per_axis(cfg.kp_nm_per_rad)
@@ -288,7 +288,7 @@ def build_pid(cfg: PidConfig, ctx) -> Built:
 
 def report(cfg: PidConfig, ctx):
     """Per-axis ``(gains dict, [LoopReport])`` for ``workbench design``."""
-    from controllers.design import PidGains
+    from controllers.synthesis import PidGains
     from controllers.report import pid_report
 
     every, T, latency = timing(cfg, ctx)

@@ -26,7 +26,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from controllers.common import AxisModel
-from controllers.design import (
+from controllers.synthesis import (
     CascadeGains,
     LqgDesign,
     PidGains,

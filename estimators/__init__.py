@@ -1,4 +1,4 @@
-"""State estimators; a registry by name (:data:`workbench.registry.ESTIMATORS`).
+"""State estimators; a registry by name (:data:`workbench.components.registry.ESTIMATORS`).
 
 - :mod:`estimators.axis` — per-axis Kalman (filterpy design) and complementary filters;
 - :mod:`estimators.joint` — the same as runner components (``kalman``, ``complementary``) on

@@ -5,7 +5,7 @@ Inputs, from the bus (named sensors of the scenario):
 - ``encoder``: joint angles (an ``encoder`` sensor);
 - ``gyro``: a dish-mounted 3-axis gyro, and optionally ``base_gyro`` on the vehicle. The per-axis
   rate measurement is the joint-rate vector that explains the relative angular velocity,
-  ``R_vd·ω_dish − ω_base = Σ z_j q̇_j`` (:func:`workbench.kinematics_nb.joint_rates`, evaluated at
+  ``R_vd·ω_dish − ω_base = Σ z_j q̇_j`` (:func:`workbench.models.kinematics_nb.joint_rates`, evaluated at
   the encoder angles). Without a base gyro the vehicle's own rotation is taken as zero, which is
   right only for a static base.
 
@@ -26,12 +26,12 @@ import workbench._numba_cache  # noqa: F401  (before any @njit: cross-file stale
 from estimators.axis import (STEADY_STEPS, STEADY_TOL, complementary_gain, complementary_step,
                              design_kalman, kalman_covariance_flat, kalman_state)
 from workbench import AXES
-from workbench import bus as B
+from workbench.sim import bus as B
 from workbench.errors import WorkbenchError
-from workbench.kinematics_nb import DH_SIZE, chain_frames, solve_axes
-from workbench.registry import ESTIMATORS
-from workbench.runner import Built
-from workbench.schema import NonNegative, Positive, Section, rad
+from workbench.models.kinematics_nb import DH_SIZE, chain_frames, solve_axes
+from workbench.components.registry import ESTIMATORS
+from workbench.sim.runner import Built
+from workbench.scenario.schema import NonNegative, Positive, Section, rad
 
 COLUMNS = ([f"angle_{a}" for a in AXES] + [f"rate_{a}" for a in AXES]
            + [f"bias_{a}" for a in AXES] + [f"var_angle_{a}" for a in AXES])

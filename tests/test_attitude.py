@@ -19,8 +19,8 @@ from scipy.stats import chi2
 from estimators.attitude import (EkfParams, bench_attitude, ekf_attitude, mahony_attitude,
                                  run_attitude, tilt_quaternion)
 from workbench.errors import ParameterError, WorkbenchError
-from workbench.imu import read_imu_csv
-from workbench.orientation import error_angles, error_quaternion, orientation_errors
+from workbench.io.imu import read_imu_csv
+from workbench.scoring.orientation import error_angles, error_quaternion, orientation_errors
 
 G = 9.80665
 DEG = np.pi / 180

@@ -1,6 +1,6 @@
 """The bad-input corpus (tests/data/bad/): every damaged or malformed file, through the real CLI.
 
-Each case of ``tests/data/bad/expected.toml`` runs ``workbench.cli.main`` and checks the exit
+Each case of ``tests/data/bad/expected.toml`` runs ``workbench.commands.main.main`` and checks the exit
 status, that the error is one ``error: …`` line with the expected text and no traceback, or, for
 ``--recover`` and intact files, what is printed. Further tests check that what ``--recover``
 reads is exactly the intact part of the log, and a few cases run as real subprocesses.
@@ -17,9 +17,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from workbench.cli import main
+from workbench.commands.main import main
 from workbench.errors import WorkbenchError
-from workbench.log import info, read_log
+from workbench.io.log import info, read_log
 
 BAD = Path(__file__).resolve().parent / "data" / "bad"
 EXPECTED = tomllib.loads((BAD / "expected.toml").read_text())
@@ -159,7 +159,7 @@ def test_replay_of_recovered_log_matches_replay_of_the_intact_one(capsys):
 
 
 def test_csv_recover_keeps_the_rows_before_the_damage():
-    from workbench.imu import read_imu_csv
+    from workbench.io.imu import read_imu_csv
 
     rec = read_imu_csv(BAD / "csv" / "imu_cut_mid_line.csv", recover=True)
     assert len(rec) == 199 and rec.recovery == {
@@ -179,7 +179,7 @@ def test_csv_recover_keeps_the_rows_before_the_damage():
      "recovered 265 messages"),
 ])
 def test_real_process_exit_status_and_no_traceback(args, status, fragment):
-    proc = subprocess.run([sys.executable, "-m", "workbench.cli", *args], cwd=BAD,
+    proc = subprocess.run([sys.executable, "-m", "workbench", *args], cwd=BAD,
                           capture_output=True, text=True, timeout=120)
     assert proc.returncode == status, proc.stderr
     assert "Traceback" not in proc.stderr

@@ -4,8 +4,8 @@ import json
 
 import pytest
 
-from workbench import bench
-from workbench.cli import main
+from workbench.bench import harness as bench
+from workbench.commands.main import main
 
 
 def _report(value, unit="x", calib=0.04, name="closed_loop_realtime_factor"):

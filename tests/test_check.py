@@ -4,7 +4,7 @@ import json
 from pathlib import Path
 from xml.etree import ElementTree as ET
 
-from workbench.cli import main
+from workbench.commands.main import main
 
 ROOT = Path(__file__).resolve().parents[1]
 SHIP = str(ROOT / "scenarios" / "ship_tracking.toml")
@@ -41,7 +41,7 @@ def test_reproduce_is_bit_identical_and_what_if_changes_one_thing(tmp_path, caps
 
 
 def test_switching_a_component_type_drops_the_old_types_keys():
-    from workbench.config import apply_overrides
+    from workbench.scenario.config import apply_overrides
 
     data = {"controller": {"type": "cascade", "feedforward": "auto", "rate_hz": 500.0,
                            "gyro": "gyro"}}

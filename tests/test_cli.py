@@ -9,20 +9,20 @@ import pytest
 from pathlib import Path
 
 from workbench import __version__
-from workbench.cli import build_parser, main
+from workbench.commands.main import build_parser, main
 
 
 SHIP = str(Path(__file__).resolve().parents[1] / "scenarios" / "ship_tracking.toml")
 
 
 def run_cli(*args):
-    return subprocess.run([sys.executable, "-m", "workbench.cli", *args], capture_output=True,
+    return subprocess.run([sys.executable, "-m", "workbench", *args], capture_output=True,
                           text=True, timeout=600)
 
 
 def test_help_does_not_import_heavy_libraries():
     code = ("import sys, contextlib, io\n"
-            "from workbench.cli import main\n"
+            "from workbench.commands.main import main\n"
             "with contextlib.redirect_stdout(io.StringIO()):\n"
             "    try:\n        main(['--help'])\n    except SystemExit:\n        pass\n"
             "heavy = [m for m in ('numba', 'numpy', 'mujoco', 'matplotlib', 'scipy') "

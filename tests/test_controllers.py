@@ -17,15 +17,15 @@ from scipy.linalg import expm
 
 from controllers.cascade import CascadeReference, cascade_law
 from controllers.common import AxisModel, axis_models
-from controllers.design import design_cascade, design_pid
+from controllers.synthesis import design_cascade, design_pid
 from controllers.report import pid_report
 from controllers.lqg import LqgReference, lqg_law
 from controllers.pid import PidReference, pid_law
-from workbench import bus as B
-from workbench.config import ConfigError, scenario_from_dict
-from workbench.plant.friction import law_code
-from workbench.plant.siso import step_axis
-from workbench.runner import build_components, simulate
+from workbench.sim import bus as B
+from workbench.scenario.config import ConfigError, scenario_from_dict
+from workbench.models.plant.friction import law_code
+from workbench.models.plant.siso import step_axis
+from workbench.sim.runner import build_components, simulate
 
 ANTENNA = {"inertia_kg_m2": [0.9, 0.45, 0.25], "damping_nms": [0.05, 0.04, 0.03],
            "coulomb_nm": [0.0, 0.0, 0.0], "torque_limit_nm": [12.0, 8.0, 6.0]}
@@ -230,7 +230,7 @@ def test_cascade_closed_loop_has_the_designed_poles():
     phis, gams = zip(*(zoh(J[a], b[a], T) for a in range(3)))
     r = np.radians([0.02, 0.01, -0.015])  # small: the loop stays linear (K_p·K_v·r < τ_max)
     traj = _linear_run(ctrl, phis, gams, 800, r)
-    from controllers.design import CascadeGains
+    from controllers.synthesis import CascadeGains
     from controllers.report import cascade_reports
 
     for a in range(3):
@@ -548,7 +548,7 @@ def test_closed_loop_runs_in_the_runner_and_settles(controller):
 
 
 def test_workbench_design_prints_margins_and_writes_the_plot(tmp_path, capsys):
-    from workbench.design import main
+    from workbench.commands.design import main
 
     path = tmp_path / "axis.toml"
     path.write_text('[antenna]\ninertia_kg_m2 = [0.9, 0.45, 0.25]\ndamping_nms = [0.05, 0.05, '

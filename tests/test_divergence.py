@@ -9,15 +9,15 @@ import numba as nb
 import numpy as np
 import pytest
 
-from workbench import bus as B
-from workbench.cli import main
-from workbench.config import scenario_from_dict
+from workbench.sim import bus as B
+from workbench.commands.main import main
+from workbench.scenario.config import scenario_from_dict
 from workbench.errors import Diverged, StabilityWarning
-from workbench.log import read_log
-from workbench.plant.siso import RK4_REAL_STABILITY, pack_params, stable_step, stiffness
-from workbench.registry import CONTROLLERS
-from workbench.runner import Built, simulate, simulate_many
-from workbench.schema import Section
+from workbench.io.log import read_log
+from workbench.models.plant.siso import RK4_REAL_STABILITY, pack_params, stable_step, stiffness
+from workbench.components.registry import CONTROLLERS
+from workbench.sim.runner import Built, simulate, simulate_many
+from workbench.scenario.schema import Section
 
 
 class NanTorqueConfig(Section):

@@ -7,9 +7,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from workbench.config import load_scenario, scenario_from_dict
+from workbench.scenario.config import load_scenario, scenario_from_dict
 from workbench.errors import WorkbenchError
-from workbench.runner import simulate
+from workbench.sim.runner import simulate
 
 ROOT = Path(__file__).resolve().parents[1]
 

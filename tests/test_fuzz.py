@@ -26,12 +26,12 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from workbench.config import load_scenario, validate
-from workbench.csvio import read_table
+from workbench.scenario.config import load_scenario, validate
+from workbench.io.csvio import read_table
 from workbench.errors import WorkbenchError
-from workbench.imu import read_imu_csv
-from workbench.log import info, read_log
-from workbench.replay import load_imu, sniff_format
+from workbench.io.imu import read_imu_csv
+from workbench.io.log import info, read_log
+from workbench.studies.replay import load_imu, sniff_format
 
 ROOT = Path(__file__).resolve().parents[1]
 BAD = ROOT / "tests" / "data" / "bad"

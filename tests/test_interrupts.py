@@ -12,15 +12,15 @@ from pathlib import Path
 
 import pytest
 
-from workbench.cli import main
-from workbench.log import read_log
+from workbench.commands.main import main
+from workbench.io.log import read_log
 
 ROOT = Path(__file__).resolve().parents[1]
 SCENARIO = ROOT / "scenarios" / "ship_tracking.toml"
 
 
 def start_run(log: Path, duration: float = 3600.0) -> subprocess.Popen:
-    return subprocess.Popen([sys.executable, "-m", "workbench.cli", "run", str(SCENARIO), "--set",
+    return subprocess.Popen([sys.executable, "-m", "workbench", "run", str(SCENARIO), "--set",
                              f"duration_s={duration}", "--out", str(log)],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
 

@@ -1,4 +1,4 @@
-"""Tests of workbench.kinematics against independent references (written-out eq. 3, scipy, finite
+"""Tests of workbench.models.kinematics against independent references (written-out eq. 3, scipy, finite
 differences, published look-angle examples, closed-form geometry)."""
 
 import math
@@ -9,7 +9,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.spatial.transform import Rotation
 
-from workbench import kinematics as k
+from workbench.models import kinematics as k
 from workbench.errors import ParameterError
 
 PI = math.pi

@@ -1,9 +1,9 @@
-"""Compiled kinematics against the numpy reference of workbench.kinematics."""
+"""Compiled kinematics against the numpy reference of workbench.models.kinematics."""
 
 import numpy as np
 
-from workbench import kinematics as kin
-from workbench.kinematics_nb import dish_rotation, joint_axes, joint_rates, pack_dh
+from workbench.models import kinematics as kin
+from workbench.models.kinematics_nb import dish_rotation, joint_axes, joint_rates, pack_dh
 
 DH = pack_dh(kin.DHParams.paper())
 
@@ -35,7 +35,7 @@ def test_joint_rates_invert_the_velocity_kinematics():
 
 
 def test_compiled_ikine_equals_the_numpy_reference():
-    from workbench.kinematics_nb import ikine
+    from workbench.models.kinematics_nb import ikine
 
     rng = np.random.default_rng(2)
     for _ in range(300):

@@ -3,9 +3,9 @@
 import numpy as np
 import pytest
 
-from workbench.compliance import MuteLogic, check, evaluate, transmit_state
+from workbench.scoring.compliance import MuteLogic, check, evaluate, transmit_state
 from workbench.errors import ParameterError
-from workbench.kpi import (acquisition_time, compliance_kpis, pointing_kpis, run_kpis,
+from workbench.scoring.kpi import (acquisition_time, compliance_kpis, pointing_kpis, run_kpis,
                            torque_kpis)
 
 DT = 1e-3

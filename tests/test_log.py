@@ -14,10 +14,10 @@ import pytest
 
 from workbench import AXES
 from workbench.errors import ParameterError, WorkbenchError
-from workbench.kinematics import DHParams, joint_frames, rpy_matrix
-from workbench.log import TOPICS, Recorder, bench_logging, format_info, info, read_log
-from workbench.log import scene, wire
-from workbench.log.bench import synthetic_run
+from workbench.models.kinematics import DHParams, joint_frames, rpy_matrix
+from workbench.io.log import TOPICS, Recorder, bench_logging, format_info, info, read_log
+from workbench.io.log import scene, wire
+from workbench.bench.logging import synthetic_run
 
 N = 3000
 BATCH = 1000

@@ -8,13 +8,14 @@ import numba as nb
 import numpy as np
 import pytest
 
-from workbench import bus as B
-from workbench import logcompare, matrix
-from workbench.config import read_toml
+from workbench.sim import bus as B
+from workbench.commands import compare as logcompare
+from workbench.studies import matrix
+from workbench.scenario.config import read_toml
 from workbench.errors import WorkbenchError
-from workbench.registry import CONTROLLERS
-from workbench.runner import Built, simulate
-from workbench.schema import Section
+from workbench.components.registry import CONTROLLERS
+from workbench.sim.runner import Built, simulate
+from workbench.scenario.schema import Section
 
 ROOT = Path(__file__).resolve().parents[1]
 BENCH = ROOT / "scenarios" / "estimator_bench.toml"
@@ -188,7 +189,7 @@ def test_compare_errors_name_the_file(tmp_path, two_logs):
     junk.write_text("not a log\n")
     with pytest.raises(WorkbenchError, match="junk.mcap: not an MCAP file"):
         logcompare.main([str(junk)])
-    from workbench.log import Recorder
+    from workbench.io.log import Recorder
 
     empty = tmp_path / "empty.mcap"
     Recorder(empty).close()

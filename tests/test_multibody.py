@@ -16,8 +16,8 @@ import numpy as np
 import pytest
 
 from workbench.errors import ParameterError
-from workbench.plant.mechanism import Body, Mechanism, paper_tab1, siso_inertias
-from workbench.plant.multibody import (
+from workbench.models.plant.mechanism import Body, Mechanism, paper_tab1, siso_inertias
+from workbench.models.plant.multibody import (
     NativeSimulator, build_model, karnopp_band, mass_matrix, mjcf, simulate_multibody,
     simulate_native,
 )

@@ -5,7 +5,7 @@ import pytest
 from scipy.integrate import solve_ivp
 
 from workbench.errors import ParameterError
-from workbench.plant import simulate_siso
+from workbench.models.plant import simulate_siso
 
 DT = 1e-3
 

@@ -11,10 +11,10 @@ ROOT = Path(__file__).resolve().parents[1]
 PLUGIN = '''
 import numpy as np
 from typing import Literal
-from workbench.registry import CONTROLLERS
-from workbench.runner import Built
-from workbench.schema import Section
-from workbench import bus as B
+from workbench.components.registry import CONTROLLERS
+from workbench.sim.runner import Built
+from workbench.scenario.schema import Section
+from workbench.sim import bus as B
 import numba as nb
 
 class Cfg(Section):
@@ -44,7 +44,7 @@ def site(tmp_path, marker):
 
 def workbench(args, path):
     env = {"PYTHONPATH": str(path), "PATH": "/usr/bin:/bin"}
-    return subprocess.run([sys.executable, "-m", "workbench.cli", *args], capture_output=True,
+    return subprocess.run([sys.executable, "-m", "workbench", *args], capture_output=True,
                           text=True, env=env, cwd=str(ROOT))
 
 

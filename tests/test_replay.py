@@ -8,12 +8,12 @@ import numpy as np
 import pytest
 
 from ros2_imu import IMU_MSGDEF
-from workbench.cli import main
-from workbench.config import scenario_from_dict
+from workbench.commands.main import main
+from workbench.scenario.config import scenario_from_dict
 from workbench.errors import WorkbenchError
-from workbench.log import read_log
-from workbench.replay import load_imu, replay_run_log
-from workbench.runner import simulate
+from workbench.io.log import read_log
+from workbench.studies.replay import load_imu, replay_run_log
+from workbench.sim.runner import simulate
 
 SENSORS = {"gyro": {"type": "gyro", "mount": "dish", "rate_hz": 500, "arw_deg_per_sqrt_h": 0.1,
                     "bias_deg_per_h": [30, -20, 10], "bias_instability_deg_per_h": 5},

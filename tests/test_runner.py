@@ -4,12 +4,12 @@ import numba as nb
 import numpy as np
 import pytest
 
-from workbench import bus as B
-from workbench.config import load_scenario, scenario_from_dict
-from workbench.plant import simulate_siso
-from workbench.registry import CONTROLLERS, SENSORS
-from workbench.runner import Built, simulate
-from workbench.schema import Section
+from workbench.sim import bus as B
+from workbench.scenario.config import load_scenario, scenario_from_dict
+from workbench.models.plant import simulate_siso
+from workbench.components.registry import CONTROLLERS, SENSORS
+from workbench.sim.runner import Built, simulate
+from workbench.scenario.schema import Section
 from typing import Literal
 
 ROOT = __import__("pathlib").Path(__file__).resolve().parents[1]
@@ -98,7 +98,7 @@ def test_same_seed_same_bits_other_seed_other_realisation():
 def test_chunking_does_not_change_the_result(monkeypatch):
     path = ROOT / "scenarios" / "ship_tracking.toml"
     ref = simulate(load_scenario(path, ["duration_s=4"]))
-    monkeypatch.setattr("workbench.runner.CHUNK_SECONDS", 0.37)
+    monkeypatch.setattr("workbench.sim.runner.CHUNK_SECONDS", 0.37)
     other = simulate(load_scenario(path, ["duration_s=4"]))
     for name in ref.signals:
         assert np.array_equal(ref.signals[name], other.signals[name]), name
@@ -132,7 +132,7 @@ def test_base_coupling_keeps_a_frictionless_azimuth_inertially_fixed():
 
 
 def test_pointing_error_of_a_dish_pointed_by_ikine_is_zero():
-    from workbench import kinematics as kin
+    from workbench.models import kinematics as kin
 
     data = base(site={"latitude_deg": 49.2, "longitude_deg": 16.6},
                 satellite={"longitude_deg": 13.0}, duration_s=0.5)
@@ -163,7 +163,7 @@ def test_simulate_many_equals_separate_runs_bit_for_bit():
     a point with another seed gets its own realisation."""
     from pathlib import Path
 
-    from workbench.runner import simulate_many
+    from workbench.sim.runner import simulate_many
 
     path = Path(__file__).resolve().parents[1] / "scenarios" / "ship_tracking.toml"
     sets = [[], ["controller.design.position_crossover_hz=5"],
@@ -180,10 +180,10 @@ def test_simulate_many_equals_separate_runs_bit_for_bit():
 
 def test_streamed_estimate_kpis_equal_the_statistics_of_the_per_sample_errors():
     """The estimate KPIs come from running sums kept chunk by chunk; they equal the statistics of
-    the whole-run error arrays (numpy, :func:`workbench.kpi.estimate_kpis`)."""
+    the whole-run error arrays (numpy, :func:`workbench.scoring.kpi.estimate_kpis`)."""
     from pathlib import Path
 
-    from workbench.kpi import estimate_kpis
+    from workbench.scoring.kpi import estimate_kpis
 
     path = Path(__file__).resolve().parents[1] / "scenarios" / "ship_tracking.toml"
     r = simulate(load_scenario(path, ["duration_s=12"]), keep=True)

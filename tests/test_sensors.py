@@ -1,19 +1,19 @@
 """Tests of workbench.sensors against independent references: Allan deviation (allantools) of long
-simulated records, workbench.kinematics for the dish rates, finite differences of the sensor's world
+simulated records, workbench.models.kinematics for the dish rates, finite differences of the sensor's world
 position for the specific force, hand-computed error terms on constant inputs, and whole runs of
-workbench.runner for rates, determinism and independence of the random streams."""
+workbench.sim.runner for rates, determinism and independence of the random streams."""
 
 import math
 
 import numpy as np
 import pytest
 
-from workbench import bus as B
-from workbench import kinematics as kin
-from workbench import runner
-from workbench.config import ConfigError, scenario_from_dict
+from workbench.sim import bus as B
+from workbench.models import kinematics as kin
+from workbench.sim import runner
+from workbench.scenario.config import ConfigError, scenario_from_dict
 from workbench.errors import WorkbenchError
-from workbench.runner import BuildContext, Plant, build_plant, simulate
+from workbench.sim.runner import BuildContext, Plant, build_plant, simulate
 from workbench.sensors import AccelerometerConfig, CompassConfig, EncoderConfig, GyroConfig, drive
 from workbench.sensors.aiding import build_compass, build_encoder
 from workbench.sensors.inertial import (FLICKER_FLOOR, GM_ALLAN_PEAK, GM_ALLAN_PEAK_TAU,
@@ -28,7 +28,7 @@ def context(plant_hz=100.0, seed=0, scenario=SC, dh=None):
     """A build context without a run; ``dh`` replaces the paper's DH table."""
     plant = build_plant(scenario.config)
     if dh is not None:
-        from workbench.kinematics_nb import pack_dh
+        from workbench.models.kinematics_nb import pack_dh
 
         arr = pack_dh(dh)
         plant = Plant(plant.params, plant.law, dh, arr, plant.boresight, plant.coupling, plant.q0)
@@ -395,8 +395,8 @@ def test_build_errors_name_the_key(section, fragment):
 
 def test_ahrs_noise_drift_bias_and_latency():
     """The AHRS output: truth delayed by the latency, plus bias, plus noise of the stated σ."""
-    from workbench.config import scenario_from_dict
-    from workbench.runner import simulate
+    from workbench.scenario.config import scenario_from_dict
+    from workbench.sim.runner import simulate
 
     base = {"duration_s": 60.0, "vehicle": {"profile": "ship", "heave_amp_m": 0.0}}
     exact = dict(base, sensors={"att": {"type": "ahrs", "rate_hz": 100.0, "latency_s": 0.03,

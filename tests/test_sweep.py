@@ -15,7 +15,7 @@ from pathlib import Path
 
 import pytest
 
-from workbench.cli import main
+from workbench.commands.main import main
 
 SHIP = str(Path(__file__).resolve().parents[1] / "scenarios" / "ship_tracking.toml")
 GRID = ["--grid", "controller.design.rate_crossover_hz=30,45",
@@ -106,7 +106,7 @@ def count_rows(path) -> int:
 
 
 def cli(*args, **kw):
-    return subprocess.Popen([sys.executable, "-m", "workbench.cli", *args], stdout=subprocess.PIPE,
+    return subprocess.Popen([sys.executable, "-m", "workbench", *args], stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True, **kw)
 
 
@@ -119,8 +119,8 @@ def wait_rows(path, n, proc, timeout=120):
 
 
 def test_dask_sweep_gives_the_local_table_and_the_direct_runs(cluster, tmp_path, capsys):
-    from workbench.config import load_scenario
-    from workbench.runner import simulate
+    from workbench.scenario.config import load_scenario
+    from workbench.sim.runner import simulate
 
     local = sweep_json(capsys, *GRID, *SHORT, "--seeds", "2", "--workers", "2", "--out",
                        str(tmp_path / "local"))
@@ -280,7 +280,7 @@ def test_bad_points_fail_before_anything_runs(tmp_path, capsys, args, fragments)
 
 def test_unreachable_scheduler_is_one_error_line_within_seconds(tmp_path):
     from workbench.errors import WorkbenchError
-    from workbench.sweep import Pool
+    from workbench.studies.sweep import Pool
 
     address = f"tcp://127.0.0.1:{free_port()}"  # nothing listens there
     t0 = time.monotonic()
@@ -299,7 +299,7 @@ def test_unreachable_scheduler_is_one_error_line_within_seconds(tmp_path):
 
 
 def test_points_and_tasks():
-    from workbench.sweep import Run, make_points, make_tasks, split_values
+    from workbench.studies.sweep import Run, make_points, make_tasks, split_values
 
     assert split_values("1,[2,3],'a,b',x") == ["1", "[2,3]", "'a,b'", "x"]
     keys, points = make_points(["a=1,2", "b=x,y,z"])
@@ -315,7 +315,7 @@ def test_points_and_tasks():
 
 
 def test_sweep_bench_helpers_are_importable():
-    from workbench import sweep_bench
+    from workbench.bench import sweep as sweep_bench
 
     for name in ("sweep_throughput", "dask_scaling", "task_overhead", "run_all"):
         assert callable(getattr(sweep_bench, name))

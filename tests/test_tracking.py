@@ -5,11 +5,11 @@ from typing import Literal
 import numba as nb
 import numpy as np
 
-from workbench import bus as B
-from workbench.config import scenario_from_dict
-from workbench.registry import CONTROLLERS
-from workbench.runner import Built, simulate
-from workbench.schema import Section
+from workbench.sim import bus as B
+from workbench.scenario.config import scenario_from_dict
+from workbench.components.registry import CONTROLLERS
+from workbench.sim.runner import Built, simulate
+from workbench.scenario.schema import Section
 
 
 class TruthPDConfig(Section):
@@ -59,7 +59,7 @@ def test_static_station_acquires_from_stow_and_converges_below_1e_3_deg():
 
 def test_reference_is_ikine_of_the_estimated_attitude_on_a_rolling_ship():
     """With an exact AHRS the reference equals ikine under the true attitude (truth not used)."""
-    from workbench import kinematics as kin
+    from workbench.models import kinematics as kin
 
     r = simulate(station(vehicle={"profile": "ship", "roll_amp_deg": 10, "pitch_amp_deg": 5,
                                   "yaw_amp_deg": 3}, duration_s=6.0,

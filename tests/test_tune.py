@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pytest
 
-from workbench.cli import main
+from workbench.commands.main import main
 
 SHIP = str(Path(__file__).resolve().parents[1] / "scenarios" / "ship_tracking.toml")
 PARAMS = ["--param", "controller.design.rate_crossover_hz=20:60:log",
@@ -29,8 +29,8 @@ def trials(report):
 
 
 def test_seeded_tune_is_reproducible_and_continues(tmp_path, capsys):
-    from workbench.config import load_scenario
-    from workbench.runner import simulate
+    from workbench.scenario.config import load_scenario
+    from workbench.sim.runner import simulate
 
     a = tune(capsys, tmp_path / "a", "--trials", "6")
     b = tune(capsys, tmp_path / "b", "--trials", "6")
@@ -95,7 +95,7 @@ def test_sigterm_keeps_the_study_and_exits_143(tmp_path):
     import time
 
     db = tmp_path / "study.db"
-    proc = subprocess.Popen([sys.executable, "-m", "workbench.cli", "tune", SHIP, *PARAMS,
+    proc = subprocess.Popen([sys.executable, "-m", "workbench", "tune", SHIP, *PARAMS,
                              "--set", "duration_s=10", "--trials", "500", "--batch", "2",
                              "--workers", "2", "--out", str(tmp_path), "--no-progress"],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)

@@ -1,4 +1,4 @@
-"""Tests of workbench.vehicle against independent references: finite differences of the sampled
+"""Tests of workbench.models.vehicle against independent references: finite differences of the sampled
 motion, ω from the rotation matrices (ω^ = Rᵀ·Ṙ), FFT peaks, RMS over long windows, CSV round trips."""
 
 import math
@@ -7,9 +7,9 @@ import numpy as np
 import pytest
 from pydantic import ValidationError
 
-from workbench import vehicle as vh
+from workbench.models import vehicle as vh
 from workbench.errors import WorkbenchError
-from workbench.kinematics import rpy_matrix
+from workbench.models.kinematics import rpy_matrix
 
 RAD = math.radians
 H = 1e-4  # FD step [s]: central-difference error ~ h²·f''' ≪ tolerance, rounding ~ eps/h

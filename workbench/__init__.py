@@ -22,8 +22,8 @@ except PackageNotFoundError:  # running from a source tree that is not installed
 AXES = ("azimuth", "cross_level", "elevation")
 """Axis order used everywhere: index 0, 1, 2."""
 
-_LAZY = {"load_scenario": "workbench.config", "simulate": "workbench.runner",
-         "simulate_siso": "workbench.plant"}
+_LAZY = {"load_scenario": "workbench.scenario.config", "simulate": "workbench.sim.runner",
+         "simulate_siso": "workbench.models.plant"}
 
 
 def __getattr__(name):

@@ -1,6 +1,6 @@
 """Sensor models: gyro, accelerometer, joint encoders, a heading aid and a vehicle AHRS.
 
-Each is a registered component (:data:`workbench.registry.SENSORS`) chosen by ``type`` in a
+Each is a registered component (:data:`workbench.components.registry.SENSORS`) chosen by ``type`` in a
 scenario's ``[sensors.<name>]`` section, in datasheet units converted once at build time. A built
 sensor is a compiled ``step(f, i, s, bus, k)`` that the runner calls every ``every`` plant steps; it
 reads the truth block of the bus and writes its slot ``sensors.<name>`` (logged as

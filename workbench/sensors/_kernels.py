@@ -27,11 +27,11 @@ import numba as nb
 import numpy as np
 
 import workbench._numba_cache  # noqa: F401  (before any @njit: cross-file stale-cache safety)
-from workbench import bus as B
-from workbench.kinematics_nb import DH_SIZE, DH_STRIDE
+from workbench.sim import bus as B
+from workbench.models.kinematics_nb import DH_SIZE, DH_STRIDE
 
 # A literal copy of the bus truth layout this file's compiled kernels were built with (see
-# workbench.bus.check_layout): editing it is what makes numba recompile them.
+# workbench.sim.bus.check_layout): editing it is what makes numba recompile them.
 B.check_layout("workbench.sensors._kernels", (0, 1, 4, 7, 10, 13, 16, 19, 22, 25, 28, 31, 32, 41, 50))
 
 G0 = 9.80665
@@ -49,7 +49,7 @@ F_LPF = 9  # exp(−2π·bandwidth·Δt); 0 without a filter
 F_RES = 10  # quantisation step; 0: none
 F_RANGE = 11  # saturation; inf: none
 F_LEVER = 12  # 3: sensor position (base: vehicle frame; dish: dish frame, from the dish origin)
-F_DH = 15  # DH_SIZE: packed DH table (workbench.kinematics_nb.pack_dh)
+F_DH = 15  # DH_SIZE: packed DH table (workbench.models.kinematics_nb.pack_dh)
 F_DT = F_DH + DH_SIZE  # sensor period [s]
 F_EARTH = F_DT + 1  # 3: Earth rate in world coordinates (zeros when not modelled)
 F_IMU_SIZE = F_EARTH + 3
@@ -95,7 +95,7 @@ SE_C0 = 1  # 3: counts at the first sample (incremental)
 
 # -------------------------------------------------------------------------------------- kinematics
 # The compiled DH kinematics are shared with the runner and the estimators.
-from workbench.kinematics_nb import (  # noqa: E402,F401
+from workbench.models.kinematics_nb import (  # noqa: E402,F401
     _cross, _identity, _link, dish_rotation, rpy_to_matrix)
 
 
@@ -259,7 +259,7 @@ def encoder_step(f, i, s, bus, k):
     s[SE_INIT] = 1.0
 
 
-from workbench.kinematics_nb import wrap  # noqa: E402  (shared with the tracker)
+from workbench.models.kinematics_nb import wrap  # noqa: E402  (shared with the tracker)
 
 
 @nb.njit(B.STEP_SIGNATURE, cache=True)

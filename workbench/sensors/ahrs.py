@@ -19,9 +19,9 @@ import numba as nb
 import numpy as np
 
 import workbench._numba_cache  # noqa: F401  (before any @njit: cross-file stale-cache safety)
-from workbench import bus as B
-from workbench.registry import SENSORS
-from workbench.schema import NonNegative, Positive, Section
+from workbench.sim import bus as B
+from workbench.components.registry import SENSORS
+from workbench.scenario.schema import NonNegative, Positive, Section
 from workbench.sensors import _kernels as K
 from workbench.sensors.common import (chunk_capacity, latency_samples, make_prepare, period,
                                       sensor_name)
@@ -76,7 +76,7 @@ def ahrs_step(f, i, s, bus, k):
 @SENSORS.register("ahrs", AhrsConfig, "vehicle attitude (AHRS / INS): noise, drift, bias, lag")
 def build_ahrs(cfg: AhrsConfig, ctx, name: str | None = None):
     """Build the AHRS; slot ``sensors.<name>`` = vehicle (roll, pitch, yaw) [rad]."""
-    from workbench.runner import Built
+    from workbench.sim.runner import Built
 
     where = f"sensors.{sensor_name(cfg, ctx, name)}"
     every, dt = period(ctx, cfg.rate_hz, where)

@@ -26,8 +26,8 @@ from pydantic import Field, model_validator
 
 from workbench import AXES
 from workbench.errors import WorkbenchError
-from workbench.registry import SENSORS
-from workbench.schema import NonNegative, Positive, Section
+from workbench.components.registry import SENSORS
+from workbench.scenario.schema import NonNegative, Positive, Section
 from workbench.sensors import _kernels as K
 from workbench.sensors.common import chunk_capacity, make_prepare, period, sensor_name
 
@@ -68,7 +68,7 @@ class CompassConfig(Section):
 def build_encoder(cfg: EncoderConfig, ctx, name: str | None = None):
     """Build the encoders; slot ``sensors.<name>`` = joint angles (azimuth, cross_level, elevation)
     [rad]."""
-    from workbench.runner import Built
+    from workbench.sim.runner import Built
 
     where = f"sensors.{sensor_name(cfg, ctx, name)}"
     every, _ = period(ctx, cfg.rate_hz, where)
@@ -94,7 +94,7 @@ def markov_dropouts(fraction: float, mean_s: float | None, dt: float, where: str
 @SENSORS.register("compass", CompassConfig, "heading aid: noise, rate, dropouts")
 def build_compass(cfg: CompassConfig, ctx, name: str | None = None):
     """Build the heading aid; slot ``sensors.<name>`` = (yaw [rad], valid [0/1])."""
-    from workbench.runner import Built
+    from workbench.sim.runner import Built
 
     where = f"sensors.{sensor_name(cfg, ctx, name)}"
     every, dt = period(ctx, cfg.rate_hz, where)

@@ -14,7 +14,7 @@ import math
 
 import numpy as np
 
-from workbench import bus as B
+from workbench.sim import bus as B
 from workbench.errors import WorkbenchError
 from workbench.sensors import _kernels as K
 
@@ -47,7 +47,7 @@ def latency_samples(latency_s: float, sample_dt: float, where: str) -> int:
 
 def chunk_capacity(ctx, every: int) -> int:
     """Noise rows the runner's chunks need (``prepare`` grows the state if a caller needs more)."""
-    from workbench import runner
+    from workbench.sim import runner
 
     return int(math.ceil(runner.CHUNK_SECONDS * ctx.plant_hz / every)) + 1
 
@@ -85,11 +85,11 @@ def make_prepare(built, noise_offset: int, width: int, fill):
 
 def with_chain_truth(truth: np.ndarray, dh=None) -> np.ndarray:
     """Truth rows extended by ``R_vehicle_dish`` and the joint axes at their joint angles
-    (:data:`workbench.bus.R_VD`, :data:`~workbench.bus.JOINT_AXES`); ``dh``: a packed DH vector
+    (:data:`workbench.sim.bus.R_VD`, :data:`~workbench.sim.bus.JOINT_AXES`); ``dh``: a packed DH vector
     (default the paper's chain)."""
-    from workbench.kinematics import DHParams
-    from workbench.kinematics_nb import pack_dh
-    from workbench.runner import fill_chain_truth
+    from workbench.models.kinematics import DHParams
+    from workbench.models.kinematics_nb import pack_dh
+    from workbench.sim.runner import fill_chain_truth
 
     dh = pack_dh(DHParams.paper()) if dh is None else np.asarray(dh, dtype=float)
     out = np.zeros((truth.shape[0], max(B.TRUTH_SIZE, truth.shape[1])))
@@ -102,12 +102,12 @@ def drive(built, truth, n: int, *, dt: float, k0: int = 0, chunk: int | None = N
           dh=None) -> np.ndarray:
     """Run one built sensor offline for ``n`` plant steps; its output at each of its samples.
 
-    The same compiled step and ``prepare`` as in :func:`workbench.runner.simulate`, without the
+    The same compiled step and ``prepare`` as in :func:`workbench.sim.runner.simulate`, without the
     plant: for tests, noise studies and feeding estimators from a recorded truth.
 
     Parameters
     ----------
-    built : workbench.runner.Built
+    built : workbench.sim.runner.Built
         From a sensor's ``build``.
     truth : array_like, shape (n, m) or (m,)
         Truth block rows (:mod:`workbench.bus` offsets, ``m <= TRUTH_SIZE``), one per plant step,

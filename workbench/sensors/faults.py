@@ -30,9 +30,9 @@ import numpy as np
 from pydantic import Field
 
 import workbench._numba_cache  # noqa: F401  (before any @njit: cross-file stale-cache safety)
-from workbench import bus as B
+from workbench.sim import bus as B
 from workbench.errors import WorkbenchError
-from workbench.schema import NonNegative, Positive, Section
+from workbench.scenario.schema import NonNegative, Positive, Section
 
 KINDS = {"dropout": 0, "stuck": 1, "gap": 2, "spike": 3, "saturation": 4, "glitch": 5}
 DROPOUT, STUCK, GAP, SPIKE, SATURATION, GLITCH = range(6)
@@ -97,7 +97,7 @@ def faults_step(f, i, s, bus, k):
 
 def build_faults(faults: list, ctx, sensors_cfg: dict, where: str = "faults"):
     """The fault component of a scenario (``None`` without faults)."""
-    from workbench.runner import Built
+    from workbench.sim.runner import Built
 
     if not faults:
         return None

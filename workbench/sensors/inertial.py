@@ -43,8 +43,8 @@ from typing import Annotated, Literal, Optional, Union
 import numpy as np
 from pydantic import Field, model_validator
 
-from workbench.registry import SENSORS
-from workbench.schema import NonNegative, Positive, Section
+from workbench.components.registry import SENSORS
+from workbench.scenario.schema import NonNegative, Positive, Section
 from workbench.sensors import _kernels as K
 from workbench.sensors.common import (chunk_capacity, latency_samples, make_prepare, period,
                                       sensor_name)
@@ -151,7 +151,7 @@ def discretise(white, instability, random_walk, correlation_time, dt):
 
 
 def _build_imu(cfg, ctx, name, kind):
-    from workbench.runner import Built
+    from workbench.sim.runner import Built
 
     name = sensor_name(cfg, ctx, name)
     where = f"sensors.{name}"

@@ -36,7 +36,7 @@ OUT = HERE / "mcap"
 
 def real_run(tmp: Path) -> Path:
     """A short real run through the CLI."""
-    from workbench.cli import main
+    from workbench.commands.main import main
 
     log = tmp / "real.mcap"
     with contextlib.redirect_stdout(io.StringIO()):
@@ -141,10 +141,10 @@ def ros2_bag(dst: Path, n: int = 300, rate: float = 100.0) -> None:
 
 
 def killed_writer(src: Path, dst: Path, tmp: Path, batches: int = 3) -> None:
-    """What the run's own writer (:class:`workbench.log.Recorder`, the Foxglove SDK) has put on
+    """What the run's own writer (:class:`workbench.io.log.Recorder`, the Foxglove SDK) has put on
     disk after ``batches`` batches of 10 ticks, while the file is still ``.part``: a writer killed
     there (``kill -9``) leaves exactly this. The signals are the real run's."""
-    from workbench.log import Recorder, read_log
+    from workbench.io.log import Recorder, read_log
 
     log = read_log(src)
     flat = [t for t in log.topics if log.schemas[t].startswith("workbench.")]

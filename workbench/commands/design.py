@@ -1,0 +1,249 @@
+"""``workbench design SCENARIO``: the scenario's controller, designed and analysed per axis.
+
+Loads the scenario, builds its controller's gains exactly as a run would (given, or designed from
+the ``design`` specification) and prints per axis: the gains, the gain and phase margins and the
+crossover of each loop, the closed-loop poles and bandwidth — all on the linear axis model
+``J θ̈ + b θ̇ = τ`` (Coulomb friction ignored) sampled at the controller rate with its latency
+(:mod:`controllers.design`, :mod:`controllers.report`). ``--plot FILE.png`` writes the loops'
+Bode diagrams and the closed-loop step responses; ``--json`` prints the same numbers as JSON.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+
+from workbench import AXES
+from workbench.errors import WorkbenchError
+
+_AXIS_NAMES = {"az": 0, "azimuth": 0, "0": 0, "xl": 1, "cross_level": 1, "cross-level": 1,
+               "crosslevel": 1, "1": 1, "el": 2, "elevation": 2, "2": 2}
+
+
+def parse_axis(text) -> list[int]:
+    """``az``/``xl``/``el`` (or full names, or 0-2) → axis indices; ``None``: all three."""
+    if text is None:
+        return [0, 1, 2]
+    try:
+        return [_AXIS_NAMES[str(text).strip().lower()]]
+    except KeyError:
+        raise WorkbenchError(f"--axis {text!r}: expected az, xl, el (or azimuth, cross_level, "
+                             f"elevation)") from None
+
+
+def analyse(scenario, axes=(0, 1, 2)) -> dict:
+    """Design reports of the scenario's controller: ``{"controller", "axes": {name: …}}``; each
+    axis carries its gains and :class:`~controllers.report.LoopReport` objects (``"reports"``)."""
+    import controllers
+    from controllers.common import DesignContext
+    from workbench.sim.runner import build_plant
+
+    cfg = scenario.config
+    ctrl = cfg.controller
+    if ctrl is None:
+        raise WorkbenchError(f"{scenario.path or scenario.name}: no [controller] section to "
+                             f"design")
+    report = controllers.REPORTS.get(ctrl.type)
+    if report is None:
+        raise WorkbenchError(f"controller {ctrl.type!r} has no design report (known: "
+                             f"{', '.join(controllers.REPORTS)})")
+    plant = build_plant(cfg)
+    ctx = DesignContext(plant, 1.0 / cfg.rates.plant_hz, cfg.rates.plant_hz)
+    per_axis = report(ctrl, ctx)
+    out = {"scenario": scenario.name, "controller": ctrl.type, "rate_hz": ctrl.rate_hz,
+           "latency_s": ctrl.latency_s, "axes": {}}
+    for a in axes:
+        gains, reports = per_axis[a]
+        p = plant.params[a]
+        out["axes"][AXES[a]] = {"J_kg_m2": float(p[0]), "b_nms": float(p[1]),
+                                "coulomb_nm": float(p[2]), "tau_max_nm": float(p[5]),
+                                "gains": {k: _plain(v) for k, v in gains.items()},
+                                "reports": reports}
+    return out
+
+
+def _plain(v):
+    if isinstance(v, (list, tuple)):
+        return [_plain(x) for x in v]
+    if isinstance(v, (np.floating, np.integer)):
+        return v.item()
+    return v
+
+
+def _fmt(x: float, unit: str = "", digits: int = 4) -> str:
+    if x is None or (isinstance(x, float) and math.isnan(x)):
+        return "—"
+    if math.isinf(x):
+        return "∞"
+    return f"{x:.{digits}g}{unit}"
+
+
+def _poles_text(report) -> list[str]:
+    """Closed-loop poles, z plane and their s-plane equivalents ``ln(z)/T`` (Hz, ζ)."""
+    T = report.closed.dt
+    lines = []
+    for z in sorted(report.poles, key=lambda z: (-abs(z), z.imag)):
+        if z.imag < -1e-12:  # shown with its conjugate
+            continue
+        if abs(z) < 1e-9:
+            lines.append("z = 0 (delay)")
+            continue
+        s = np.log(complex(z)) / T
+        wn = abs(s)
+        zeta = -s.real / wn if wn > 0 else 1.0
+        zt = f"{z.real:.6f}" + (f" ± {abs(z.imag):.6f}j" if abs(z.imag) > 1e-12 else "")
+        lines.append(f"z = {zt}  ({wn / (2 * math.pi):.3g} Hz, ζ {zeta:.2f})")
+    return lines
+
+
+def format_report(result: dict) -> str:
+    """The human-readable table of :func:`analyse`."""
+    rows = [f"{result['scenario']}: controller {result['controller']} at "
+            f"{result['rate_hz']:g} Hz, latency {result['latency_s'] * 1e3:g} ms — linear axis "
+            f"model J·θ̈ + b·θ̇ = τ (Coulomb friction ignored), sampled (ZOH) with the latency"]
+    for name, ax in result["axes"].items():
+        rows.append("")
+        rows.append(f"{name}: J = {ax['J_kg_m2']:g} kg·m², b = {ax['b_nms']:g} N·m·s, "
+                    f"τ_max = {ax['tau_max_nm']:g} N·m")
+        gains = ", ".join(f"{k} = {_gain_text(v)}" for k, v in ax["gains"].items())
+        rows.append(f"  gains: {gains}")
+        for r in ax["reports"]:
+            gm = f"{_fmt(r.upper_gain_margin_db, ' dB', 3)} at " \
+                 f"{_fmt(r.upper_phase_crossover_hz, ' Hz', 3)}"
+            if r.gain_margin_db < 0:
+                gm += (f", {r.gain_margin_db:.3g} dB at {r.phase_crossover_hz:.3g} Hz (gain "
+                       f"decrease: conditionally stable)")
+            rows.append(f"  {r.name} loop: crossover {r.crossover_hz:.4g} Hz, phase margin "
+                        f"{r.phase_margin_deg:.2f}°, gain margin {gm}")
+            bw = f"  closed loop: bandwidth {_fmt(r.bandwidth_hz, ' Hz')}"
+            if not math.isnan(r.continuous_bandwidth_hz):
+                bw += f" (continuous equivalent {r.continuous_bandwidth_hz:.4g} Hz)"
+            rows.append(bw + "; poles:")
+            rows.extend(f"      {p}" for p in _poles_text(r))
+    return "\n".join(rows)
+
+
+def _gain_text(v) -> str:
+    if isinstance(v, list):
+        return "[" + ", ".join(_gain_text(x) for x in v) + "]"
+    if isinstance(v, float):
+        return f"{v:.5g}"
+    return str(v)
+
+
+def to_json(result: dict) -> dict:
+    """:func:`analyse` as plain JSON data; non-finite numbers (an infinite gain margin: the phase
+    never crosses −180°) become ``null``, so the output is strict JSON."""
+    out = {k: v for k, v in result.items() if k != "axes"}
+    out["axes"] = {}
+    for name, ax in result["axes"].items():
+        entry = {k: v for k, v in ax.items() if k != "reports"}
+        entry["loops"] = [r.as_dict() for r in ax["reports"]]
+        out["axes"][name] = entry
+    return _finite(out)
+
+
+def _finite(x):
+    if isinstance(x, dict):
+        return {k: _finite(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [_finite(v) for v in x]
+    if isinstance(x, (float, np.floating)):
+        return float(x) if math.isfinite(x) else None
+    return x
+
+
+def plot_report(result: dict, path) -> None:
+    """Bode diagrams of the loops and closed-loop step responses, one column per axis."""
+    import control as ct
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    axes = list(result["axes"].items())
+    fig, grid = plt.subplots(3, len(axes), figsize=(5.2 * len(axes), 9.5), squeeze=False)
+    for col, (name, ax) in enumerate(axes):
+        mag_ax, ph_ax, step_ax = grid[:, col]
+        t_end = 0.0
+        for r, style in zip(ax["reports"], ("-", "--", ":")):
+            T = r.loop.dt
+            f = np.logspace(-1, math.log10(0.4995 / T), 1500)
+            w = 2 * math.pi * f
+            resp = ct.frequency_response(r.loop, w)
+            mag = np.abs(np.squeeze(resp.complex))
+            phase = np.degrees(np.unwrap(np.angle(np.squeeze(resp.complex))))
+            phase -= 360.0 * np.round((phase[np.argmin(abs(w - 2 * math.pi * r.crossover_hz))]
+                                       + 180.0 - r.phase_margin_deg) / 360.0)
+            mag_ax.semilogx(f, 20 * np.log10(mag), style, label=f"{r.name} loop")
+            ph_ax.semilogx(f, phase, style, label=f"{r.name}: PM {r.phase_margin_deg:.1f}° at "
+                                                  f"{r.crossover_hz:.3g} Hz")
+            mag_ax.axvline(r.crossover_hz, color="0.6", lw=0.8, ls=style)
+            ph_ax.plot([r.crossover_hz], [r.phase_margin_deg - 180.0], "o", color="C3", ms=4)
+            slowest = min((abs(np.log(complex(z))) / T for z in r.poles if abs(z) > 1e-9),
+                          default=1.0)
+            t_end = max(t_end, min(5.0, max(0.3, 8.0 / slowest)))
+        for r, style in zip(ax["reports"], ("-", "--", ":")):
+            T = r.closed.dt
+            resp = ct.step_response(r.closed, T=np.arange(int(round(t_end / T)) + 1) * T)
+            step_ax.plot(resp.time, np.squeeze(resp.outputs), style,
+                         label=f"{r.name}: bandwidth {_fmt(r.bandwidth_hz, ' Hz', 3)}")
+        mag_ax.axhline(0.0, color="k", lw=0.6)
+        ph_ax.axhline(-180.0, color="k", lw=0.6)
+        mag_ax.set_title(f"{name}: J = {ax['J_kg_m2']:g} kg·m² — {result['controller']}")
+        mag_ax.set_ylabel("loop gain [dB]")
+        ph_ax.set_ylabel("loop phase [deg]")
+        ph_ax.set_xlabel("frequency [Hz]")
+        step_ax.set_xlabel("time [s]")
+        step_ax.set_ylabel("closed-loop step response")
+        step_ax.axhline(1.0, color="k", lw=0.6)
+        for a_ in (mag_ax, ph_ax, step_ax):
+            a_.grid(True, which="both", alpha=0.3)
+            a_.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def main(scenario_path, axis=None, plot=None, sets=(), as_json=False) -> int:
+    """Body of ``workbench design SCENARIO [--axis az] [--plot FILE.png] [--set …] [--json]``.
+
+    Parameters
+    ----------
+    scenario_path : str or Path
+        The scenario file; its ``[controller]`` section is analysed.
+    axis : str, optional
+        ``az``/``xl``/``el`` (or ``azimuth``, ``cross_level``, ``elevation``); default all three.
+    plot : str or Path, optional
+        Where to write the Bode + step-response PNG.
+    sets : iterable of str
+        ``key.path=value`` overrides (``--set``).
+    as_json : bool
+        Print JSON instead of the table.
+    """
+    from workbench.scenario.config import load_scenario
+
+    scenario = load_scenario(scenario_path, list(sets or ()))
+    result = analyse(scenario, parse_axis(axis))
+    if plot:
+        plot_report(result, plot)
+    if as_json:
+        data = to_json(result)
+        if plot:
+            data["plot"] = str(plot)
+        print(json.dumps(data, indent=2, default=_json_default, allow_nan=False))
+    else:
+        print(format_report(result))
+        if plot:
+            print(f"plot: {plot}")
+    return 0
+
+
+def _json_default(x):
+    if isinstance(x, (np.floating, np.integer)):
+        return x.item()
+    if isinstance(x, np.ndarray):
+        return x.tolist()
+    return str(x)

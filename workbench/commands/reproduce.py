@@ -1,0 +1,68 @@
+"""``workbench reproduce``: run a logged scenario again from the log alone.
+
+The log's metadata carries the resolved scenario (TOML), the seed and the package versions. Without
+``--set`` the rerun must give bit-identical signals (every flat topic is compared value by value;
+a difference in package versions is reported, since compiled maths may change between them); with
+``--set`` it is the same disturbance and noise realisation with one thing changed — the "what if"
+of a logged run — and the KPIs of both are shown side by side.
+"""
+
+from __future__ import annotations
+
+import json
+import tempfile
+import tomllib
+from pathlib import Path
+
+import numpy as np
+
+from workbench.errors import WorkbenchError
+
+
+def main(log_path, sets=(), out=None) -> int:
+    """CLI body of ``workbench reproduce``; exit 1 when an unchanged rerun differs."""
+    from workbench.scenario.config import scenario_from_dict
+    from workbench.io.log import read_log
+    from workbench.io.log.runlog import package_versions
+    from workbench.sim.runner import simulate
+
+    original = read_log(log_path)
+    meta = original.metadata
+    toml_text = meta.get("scenario", {}).get("toml", "")
+    if not toml_text:
+        raise WorkbenchError(f"{log_path}: the log carries no scenario to reproduce")
+    data = tomllib.loads(toml_text)
+    scenario = scenario_from_dict(data, meta["scenario"].get("name", "log"), sets)
+    source = meta["scenario"].get("path")
+    if source:
+        scenario.path = Path(source)  # relative files (recordings) resolve as in the original
+    logged_versions = json.loads(meta.get("run", {}).get("versions", "{}") or "{}")
+    with tempfile.TemporaryDirectory(prefix="wb-reproduce-") as tmp:
+        target = Path(out) if out else Path(tmp) / "rerun.mcap"
+        result = simulate(scenario, target, keep=False, overwrite=bool(out))
+        rerun = read_log(target)
+    if sets:
+        print(f"{log_path}: rerun with {', '.join(sets)} (same seed, same disturbances)")
+        old = {k: json.loads(v) for k, v in meta.get("kpis", {}).items()}
+        for key, value in result.kpis.items():
+            print(f"  {key:<38} {str(old.get(key, '-')):>14}  ->  {value}")
+        return 0
+    diffs = []
+    for topic, fields in original.topics.items():
+        other = rerun.topics.get(topic)
+        if other is None:
+            diffs.append(f"{topic}: missing in the rerun")
+            continue
+        for name, values in fields.items():
+            if name not in other or not np.array_equal(np.asarray(values), np.asarray(other[name])):
+                diffs.append(f"{topic}.{name}")
+    now = package_versions()
+    changed = {k: (v, now.get(k)) for k, v in logged_versions.items() if now.get(k) != v}
+    if not diffs:
+        print(f"{log_path}: reproduced bit for bit ({len(original.topics)} topics)")
+        return 0
+    print(f"{log_path}: {len(diffs)} signals differ, e.g. {', '.join(diffs[:5])}")
+    if changed:
+        print("package versions differ from the log's: " +
+              ", ".join(f"{k} {a} -> {b}" for k, (a, b) in changed.items()))
+    return 1

@@ -1,0 +1,87 @@
+"""What a simulation run writes to its log: metadata records and the standard topics.
+
+The runner streams each chunk through :func:`write_part`; the topic table is in
+:mod:`workbench.log`. Every bus slot a component declares becomes its own topic, so adding a
+component needs nothing here.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from workbench import AXES
+from workbench.sim import bus as B
+
+
+def package_versions() -> dict:
+    """Versions of Python and of the packages that shape a run's numbers."""
+    import platform
+    from importlib.metadata import PackageNotFoundError, version
+
+    versions = {"python": platform.python_version()}
+    for pkg in ("satcom-workbench", "numpy", "numba", "scipy", "mujoco", "pydantic",
+                "foxglove-sdk", "control", "filterpy"):
+        try:
+            versions[pkg] = version(pkg)
+        except PackageNotFoundError:
+            pass
+    return versions
+
+
+def run_metadata(scenario) -> dict:
+    """The ``scenario`` and ``run`` metadata records: enough to reproduce the run from its log."""
+    import json
+    import subprocess
+    from datetime import datetime, timezone
+
+    versions = package_versions()
+    run = {"seed": str(scenario.config.seed), "versions": json.dumps(versions),
+           "start_time": datetime.now(timezone.utc).isoformat(timespec="seconds")}
+    try:
+        rev = subprocess.run(["git", "rev-parse", "HEAD"], capture_output=True, text=True,
+                             cwd=Path(__file__).parent, timeout=5)
+        if rev.returncode == 0:
+            run["git_revision"] = rev.stdout.strip()
+    except (OSError, subprocess.SubprocessError):
+        pass
+    return {"scenario": {"name": scenario.name, "path": str(scenario.path or ""),
+                         "toml": scenario.resolved_toml()}, "run": run}
+
+
+# Standard topics: (topic, {field name in the log: bus slot}); see workbench.io.log for the table.
+_TOPICS = (
+    ("/joints", {"q": "q", "qd": "qd", "tau": "tau"}),
+    ("/joints/command", {"q": "q_ref", "tau": "tau_cmd"}),
+    ("/vehicle", {"rpy": "vehicle_rpy", "rate": "vehicle_omega", "alpha": "vehicle_alpha",
+                  "accel": "vehicle_accel"}),
+)
+
+
+def write_part(recorder, part, layout, plant, frames_every, los):
+    """Stream one chunk to the log: standard topics, every component slot, the frame tree."""
+    rows = part["bus"]
+    t_ns = np.round(rows[:, B.TIME] * 1e9).astype(np.int64)
+    for topic, fields in _TOPICS:
+        slots = {name: layout.get(slot) for name, slot in fields.items()}
+        recorder.write_signals(topic, t_ns, {n: rows[:, s.slice] for n, s in slots.items()},
+                               {n: s.columns for n, s in slots.items()})
+    err = part["pointing_error"]
+    recorder.write_signals("/pointing", t_ns,
+                           {"error": err, "error_deg": np.degrees(err), "transmit": part["tx"],
+                            "boresight": part["boresight"],
+                            "los": np.broadcast_to(los, part["boresight"].shape)},
+                           {"boresight": ["x", "y", "z"], "los": ["x", "y", "z"]})
+    for slot in layout.slots[len(B.TRUTH_SLOTS):]:  # every component's outputs, by slot name
+        leaf = slot.name.split(".")[-1]
+        recorder.write_signals("/" + slot.name.replace(".", "/"), t_ns,
+                               {leaf: rows[:, slot.slice]}, {leaf: slot.columns})
+    errors = part.get("estimate_errors", {})
+    for topic in sorted({name.split(".")[0] for name in errors}):
+        fields = {n.split(".", 1)[1]: e for n, e in errors.items() if n.startswith(topic + ".")}
+        recorder.write_signals(f"/{topic}/error", t_ns, fields,
+                               {k: list(AXES) for k in fields})
+    sel = slice(None, None, frames_every)
+    recorder.write_frames(t_ns[sel], rows[sel, B.Q:B.Q + 3], rows[sel, B.VEH_RPY:B.VEH_RPY + 3],
+                          plant.dh, line_of_sight=np.broadcast_to(los, (len(t_ns[sel]), 3)))

@@ -1,0 +1,543 @@
+"""Vehicle motion w(t): the moving base the antenna rides on.
+
+Four profiles, chosen by the ``profile`` key of the scenario's vehicle section:
+
+- ``static``: a fixed attitude (bench test, parked vehicle);
+- ``ship``: sums of sinusoids per axis, defaults after the usual maritime VSAT spec
+  (roll ±25° at 8 s, pitch ±15° at 6 s, yaw ±8° at 15 s, heave ±1.5 m at 10 s);
+- ``land``: rough-road vibration as a random-phase multisine plus seeded, smooth turns;
+- ``recorded``: a logged attitude track interpolated by a C² cubic spline.
+
+Every profile is analytic (or a spline), so rates and accelerations are exact derivatives of the
+attitude, never separately generated signals that could disagree with it. All randomness is drawn
+from the run's generator in :func:`build`; :meth:`VehicleMotion.sample` is a pure function of ``t``,
+so chunked and one-shot sampling give the same bits.
+
+Frames: ``world`` is local ENU, ``vehicle`` is x forward, y left, z up;
+``R_world_vehicle = Rz(yaw)·Ry(pitch)·Rx(roll)`` and yaw is the ENU angle from East, counter-clockwise.
+A config ``heading_deg`` is a compass heading (from North, clockwise): yaw = π/2 − heading. Yaw is
+returned continuous (not wrapped), so that it differentiates cleanly.
+"""
+
+from __future__ import annotations
+
+import math
+from abc import ABC, abstractmethod
+from dataclasses import dataclass, fields
+from pathlib import Path
+from typing import Annotated, Callable, Literal, Union
+
+import numba as nb
+import numpy as np
+from pydantic import Field, TypeAdapter, model_validator
+from scipy.interpolate import CubicSpline
+
+import workbench._numba_cache  # noqa: F401  (before any @njit: cross-file stale-cache safety)
+from workbench.io.csvio import read_table
+from workbench.errors import ParameterError, WorkbenchError
+from workbench.scenario.schema import Fraction, NonNegative, Positive, Section, rad
+
+Heading = Annotated[float, Field(ge=-360, le=360)]
+Amplitude = Annotated[float, Field(ge=0, le=90)]
+"""An angle amplitude [deg]; beyond 90° an Euler-angle description of a hull makes no sense."""
+
+
+# --------------------------------------------------------------------------------------------- config
+class StaticVehicle(Section):
+    """A vehicle at rest with a fixed attitude (angles in degrees, heading from North clockwise)."""
+
+    profile: Literal["static"] = "static"
+    heading_deg: Heading = 0.0
+    roll_deg: Annotated[float, Field(ge=-180, le=180)] = 0.0
+    pitch_deg: Annotated[float, Field(ge=-90, le=90)] = 0.0
+
+
+class AngleComponent(Section):
+    """One extra sinusoid on an attitude axis: ``amp_deg·sin(2πt/period_s + random phase)``."""
+
+    axis: Literal["roll", "pitch", "yaw"]
+    amp_deg: Amplitude
+    period_s: Positive
+
+
+class HeaveComponent(Section):
+    """One extra sinusoid on heave (vertical position): ``amp_m·sin(2πt/period_s + random phase)``."""
+
+    axis: Literal["heave"]
+    amp_m: NonNegative
+    period_s: Positive
+
+
+ShipComponent = Annotated[Union[AngleComponent, HeaveComponent], Field(discriminator="axis")]
+"""An ``extra`` entry; its ``axis`` decides whether the amplitude key is ``amp_deg`` or ``amp_m``."""
+
+
+class ShipVehicle(Section):
+    """Ship motion: per axis a primary sinusoid plus optional ``extra`` ones, random phases.
+
+    The ship keeps a straight course at ``speed_m_s`` along ``heading_deg`` (the mean yaw); the
+    yaw oscillation is hull motion about that course, not a change of track.
+    """
+
+    profile: Literal["ship"] = "ship"
+    roll_amp_deg: Amplitude = 25.0
+    roll_period_s: Positive = 8.0
+    pitch_amp_deg: Amplitude = 15.0
+    pitch_period_s: Positive = 6.0
+    yaw_amp_deg: Amplitude = 8.0
+    yaw_period_s: Positive = 15.0
+    heave_amp_m: NonNegative = 1.5
+    heave_period_s: Positive = 10.0
+    heading_deg: Heading = 0.0
+    speed_m_s: NonNegative = 0.0
+    extra: tuple[ShipComponent, ...] = ()
+
+    @model_validator(mode="after")
+    def _pitch_clear_of_gimbal_lock(self):
+        total = self.pitch_amp_deg + sum(c.amp_deg for c in self.extra if c.axis == "pitch")
+        if total >= 90:  # Euler rates are singular at pitch ±90°
+            raise ValueError(f"pitch amplitudes sum to {total}°; they must stay below 90°")
+        return self
+
+
+class LandVehicle(Section):
+    """Land vehicle: rough-road vibration plus random smooth turns at constant ``speed_m_s``.
+
+    Vibration: roll, pitch and vertical acceleration are each a sum of ``vibration_tones``
+    sinusoids, one per equal slice of [``vibration_low_hz``, ``vibration_high_hz``] (random
+    frequency within the slice, random phase), flat amplitude set so the RMS is the configured
+    one. Turns: straight gaps of ``turn_gap_s`` on average (uniform in 0.5–1.5×), then a
+    raised-cosine yaw-rate pulse of random duration in [``turn_min_duration_s``,
+    ``turn_max_duration_s``], random direction and peak rate uniform in
+    [``min_turn_rate_fraction``, 1]·``max_turn_rate_deg_s``. Turns are drawn up to ``horizon_s``;
+    sampling later is an error.
+    """
+
+    profile: Literal["land"] = "land"
+    heading_deg: Heading = 0.0
+    speed_m_s: NonNegative = 10.0
+    roll_rms_deg: NonNegative = 1.0
+    pitch_rms_deg: NonNegative = 1.0
+    vertical_accel_rms_m_s2: NonNegative = 1.0
+    vibration_low_hz: Positive = 0.5
+    vibration_high_hz: Positive = 3.0
+    vibration_tones: Annotated[int, Field(ge=1, le=4096)] = 64
+    max_turn_rate_deg_s: NonNegative = 30.0
+    min_turn_rate_fraction: Fraction = 0.5
+    turn_min_duration_s: Positive = 4.0
+    turn_max_duration_s: Positive = 12.0
+    turn_gap_s: Positive = 20.0
+    horizon_s: Positive = 86400.0
+
+    @model_validator(mode="after")
+    def _ranges(self):
+        if self.vibration_low_hz >= self.vibration_high_hz:
+            raise ValueError("vibration_low_hz must be below vibration_high_hz")
+        if self.turn_min_duration_s > self.turn_max_duration_s:
+            raise ValueError("turn_min_duration_s must not exceed turn_max_duration_s")
+        # The multisine's peak is bounded by the sum of its amplitudes, rms·sqrt(2N).
+        bound = self.pitch_rms_deg * math.sqrt(2 * self.vibration_tones)
+        if bound >= 90:
+            raise ValueError(f"pitch_rms_deg·sqrt(2·vibration_tones) = {bound:.1f}° must stay "
+                             "below 90° (gimbal lock of the Euler rates)")
+        return self
+
+
+class RecordedVehicle(Section):
+    """A recorded attitude track; run time t reads the recording at ``t + time_offset_s``.
+
+    CSV: header with at least ``t,roll,pitch,yaw`` (s, rad, yaw ENU from East); optional
+    ``x,y,z`` (m, world ENU) give the path; other columns are ignored. A relative ``file`` is
+    resolved against the scenario file's folder.
+    """
+
+    profile: Literal["recorded"] = "recorded"
+    file: Annotated[str, Field(min_length=1)]
+    time_offset_s: float = 0.0
+
+
+VehicleConfig = Annotated[Union[StaticVehicle, ShipVehicle, LandVehicle, RecordedVehicle],
+                          Field(discriminator="profile")]
+"""The vehicle section of a scenario: one of the four profiles, chosen by ``profile``."""
+
+_ADAPTER = TypeAdapter(VehicleConfig)
+
+
+def parse(data) -> StaticVehicle | ShipVehicle | LandVehicle | RecordedVehicle:
+    """Validate a mapping (e.g. a parsed TOML table) as a :data:`VehicleConfig`."""
+    return _ADAPTER.validate_python(data)
+
+
+# --------------------------------------------------------------------------------------------- state
+class _ReadOnly:
+    """Frozen means frozen: array fields are made read-only too, so no one mutates them mid-run."""
+
+    def __post_init__(self):
+        for f in fields(self):
+            if isinstance(getattr(self, f.name), np.ndarray):
+                getattr(self, f.name).setflags(write=False)
+
+
+@dataclass(frozen=True, eq=False)
+class VehicleState(_ReadOnly):
+    """Vehicle motion at n sample times (arrays are read-only).
+
+    Attributes
+    ----------
+    t : ndarray, shape (n,)
+        Sample times [s].
+    rpy, rpy_rate, rpy_acc : ndarray, shape (n, 3)
+        (roll, pitch, yaw) [rad] (yaw continuous), their rates [rad/s] and accelerations [rad/s²].
+    omega_body, alpha_body : ndarray, shape (n, 3)
+        Angular velocity of the vehicle w.r.t. the world in vehicle coordinates [rad/s], and its
+        time derivative in vehicle coordinates [rad/s²].
+    position_world, velocity_world, accel_world : ndarray, shape (n, 3)
+        Position [m], velocity [m/s] and linear acceleration [m/s²] of the vehicle reference point
+        in world (ENU) coordinates; acceleration excludes gravity.
+    """
+
+    t: np.ndarray
+    rpy: np.ndarray
+    rpy_rate: np.ndarray
+    rpy_acc: np.ndarray
+    omega_body: np.ndarray
+    alpha_body: np.ndarray
+    position_world: np.ndarray
+    velocity_world: np.ndarray
+    accel_world: np.ndarray
+
+
+@nb.njit(cache=True)
+def _body_rates(angles, rates, acc, omega, alpha):
+    """ω = E(rpy)·rate and α = d/dt ω = Ė·rate + E·acc (ZYX angles), per sample, compiled.
+
+    The same relations as :func:`workbench.models.kinematics.euler_rates_to_body` (tested against it
+    and against finite differences).
+    """
+    for n in range(angles.shape[0]):
+        r, p = angles[n, 0], angles[n, 1]
+        rd, pd, yd = rates[n, 0], rates[n, 1], rates[n, 2]
+        ra, pa, ya = acc[n, 0], acc[n, 1], acc[n, 2]
+        sr, cr, sp, cp = math.sin(r), math.cos(r), math.sin(p), math.cos(p)
+        omega[n, 0] = rd - yd * sp
+        omega[n, 1] = pd * cr + yd * sr * cp
+        omega[n, 2] = -pd * sr + yd * cr * cp
+        alpha[n, 0] = -cp * pd * yd + ra - ya * sp
+        alpha[n, 1] = -sr * rd * pd + (cr * cp * rd - sr * sp * pd) * yd + pa * cr + ya * sr * cp
+        alpha[n, 2] = -cr * rd * pd - (sr * cp * rd + cr * sp * pd) * yd - pa * sr + ya * cr * cp
+
+
+class VehicleMotion(ABC):
+    """A built vehicle motion: immutable, and :meth:`sample` depends on ``t`` only."""
+
+    def sample(self, t) -> VehicleState:
+        """Motion at the times ``t``.
+
+        Parameters
+        ----------
+        t : array_like, shape (n,)
+            Sample times [s], any order; a scalar is one sample.
+
+        Returns
+        -------
+        VehicleState
+        """
+        t = np.atleast_1d(np.array(t, dtype=float))
+        if t.ndim != 1 or not np.all(np.isfinite(t)):
+            raise ParameterError(f"t: expected a finite 1-D array of times, got shape {t.shape}")
+        # Contiguous copies: profiles return views, and compiled consumers want plain arrays.
+        rpy, rate, acc, pos, vel, accel = map(np.ascontiguousarray, self._evaluate(t))
+        omega, alpha = np.empty_like(rpy), np.empty_like(rpy)
+        _body_rates(rpy, rate, acc, omega, alpha)
+        return VehicleState(t, rpy, rate, acc, omega, alpha, pos, vel, accel)
+
+    @abstractmethod
+    def _evaluate(self, t):
+        """(rpy, rpy_rate, rpy_acc, position, velocity, acceleration), each (n, 3), world frame."""
+
+
+@dataclass(frozen=True, eq=False)
+class StaticMotion(VehicleMotion):
+    rpy0: tuple[float, float, float]
+
+    def _evaluate(self, t):
+        zero = np.zeros((t.size, 3))
+        return (np.tile(self.rpy0, (t.size, 1)), zero, zero, zero, zero, zero)
+
+
+# --------------------------------------------------------------------------------------------- ship and land
+@dataclass(frozen=True, eq=False)
+class _Multisine(_ReadOnly):
+    """``x_c(t) = Σ_k a_k sin(ω_k t + φ_k)`` over the components k of channel c, with derivatives."""
+
+    amp: np.ndarray
+    omega: np.ndarray
+    phase: np.ndarray
+    channel: np.ndarray  # 0 roll, 1 pitch, 2 yaw, 3 vertical position
+
+    def __call__(self, t):
+        """Values and first two derivatives, shape (3, n, 4): [derivative, sample, channel]."""
+        out = np.zeros((3, t.size, 4))
+        _multisine(t, self.amp, self.omega, self.phase, self.channel.astype(np.int64), out)
+        return out
+
+
+@nb.njit(cache=True)
+def _multisine(t, amp, omega, phase, channel, out):
+    # Per sample, the components in a fixed order: each sample's sum is rounded the same way
+    # whatever the chunking.
+    for n in range(t.size):
+        for j in range(amp.size):
+            arg = omega[j] * t[n] + phase[j]
+            s, c = math.sin(arg), math.cos(arg)
+            ch = channel[j]
+            out[0, n, ch] += amp[j] * s
+            out[1, n, ch] += amp[j] * omega[j] * c
+            out[2, n, ch] -= amp[j] * omega[j] * omega[j] * s
+
+
+_GL_X, _GL_W = np.polynomial.legendre.leggauss(24)  # the turn integrand is entire: 24 nodes ≈ exact
+
+
+def _turn_path(tau, D, R, yaw_before):
+    """∫₀^τ (cos ψ, sin ψ) ds into a turn, by Gauss-Legendre node by node (chunking-invariant)."""
+    out = np.zeros(np.shape(tau) + (2,))
+    for x, w in zip(_GL_X, _GL_W):
+        s = 0.5 * tau * (1 + x)
+        psi = yaw_before + 0.5 * R * (s - D / (2 * np.pi) * np.sin(2 * np.pi * s / D))
+        out[..., 0] += w * np.cos(psi)
+        out[..., 1] += w * np.sin(psi)
+    return 0.5 * np.asarray(tau)[..., None] * out
+
+
+@dataclass(frozen=True, eq=False)
+class WaveMotion(_ReadOnly, VehicleMotion):
+    """Multisine attitude/heave on top of a track at constant speed with raised-cosine turns.
+
+    The track heading ψ starts at ``yaw0`` and changes only in turns; attitude yaw = ψ + yaw waves.
+    Turn arrays end with a zero-rate sentinel turn at t = +inf, so a ship (no turns) needs no
+    special case.
+    """
+
+    waves: _Multisine
+    yaw0: float
+    speed: float
+    t_start: np.ndarray  # (K,) turn start times, increasing; turns do not overlap
+    duration: np.ndarray  # (K,)
+    peak: np.ndarray  # (K,) signed peak yaw rate [rad/s]
+    yaw_before: np.ndarray  # (K+1,) heading before turn k; [K] after the last one
+    p_start: np.ndarray  # (K, 2) horizontal position at each turn's start
+    p_end: np.ndarray  # (K, 2) ... and end
+    horizon: float = math.inf
+
+    def _evaluate(self, t):
+        if t.size and t.max() > self.horizon:
+            raise WorkbenchError(f"land vehicle: t = {t.max():g} s is beyond horizon_s = "
+                                 f"{self.horizon:g} s (turns are drawn up to it; raise it)")
+        out = np.empty((6, t.size, 3))
+        w = self.waves
+        _wave_evaluate(t, self.yaw0, self.speed, self.t_start, self.duration, self.peak,
+                       self.yaw_before, self.p_start, self.p_end, w.amp, w.omega, w.phase,
+                       w.channel.astype(np.int64), _GL_X, _GL_W, out)
+        return out[0], out[1], out[2], out[3], out[4], out[5]
+
+
+@nb.njit(cache=True)
+def _wave_evaluate(t, yaw0, v, t_start, duration, peak, yaw_before, p_start, p_end, amp, omega,
+                   phase, channel, gl_x, gl_w, out):
+    """:meth:`WaveMotion._evaluate` sample by sample: ``out`` (6, n, 3) = rpy, rpy rate, rpy
+    acceleration, position, velocity, acceleration (world).
+
+    Per sample and in a fixed order, so chunked and one-shot sampling round the same way.
+    """
+    two_pi = 2.0 * math.pi
+    w = np.zeros((3, 4))
+    for n in range(t.size):
+        tn = t[n]
+        k = np.searchsorted(t_start, tn, side="right") - 1  # last turn started, -1 if none
+        inside = False
+        psi, psi_rate, psi_acc = yaw0, 0.0, 0.0
+        lx, ly, t_from = 0.0, 0.0, 0.0  # straight legs: from the origin before the first turn
+        tau, D, R = 0.0, 1.0, 0.0
+        if k >= 0:
+            tau, D, R = tn - t_start[k], duration[k], peak[k]
+            inside = tau < D
+            if inside:  # raised-cosine yaw-rate pulse: rate and acceleration vanish at both ends
+                x = two_pi * tau / D
+                psi = yaw_before[k] + 0.5 * R * (tau - D / two_pi * math.sin(x))
+                psi_rate = 0.5 * R * (1.0 - math.cos(x))
+                psi_acc = R * math.pi / D * math.sin(x)
+            else:
+                psi = yaw_before[k + 1]
+            lx, ly, t_from = p_end[k, 0], p_end[k, 1], t_start[k] + D
+        ux, uy = math.cos(psi), math.sin(psi)
+        if inside:  # ∫₀^τ (cos ψ, sin ψ) ds by Gauss-Legendre (the integrand is entire)
+            cx, cy = 0.0, 0.0
+            for j in range(gl_x.size):
+                sj = 0.5 * tau * (1.0 + gl_x[j])
+                pj = yaw_before[k] + 0.5 * R * (sj - D / two_pi * math.sin(two_pi * sj / D))
+                cx += gl_w[j] * math.cos(pj)
+                cy += gl_w[j] * math.sin(pj)
+            out[3, n, 0] = p_start[k, 0] + v * (0.5 * tau * cx)
+            out[3, n, 1] = p_start[k, 1] + v * (0.5 * tau * cy)
+        else:
+            out[3, n, 0] = lx + v * (tn - t_from) * ux
+            out[3, n, 1] = ly + v * (tn - t_from) * uy
+        out[4, n, 0], out[4, n, 1] = v * ux, v * uy
+        # constant speed: the only horizontal acceleration is centripetal, v·ψ̇ across the track
+        out[5, n, 0], out[5, n, 1] = -v * psi_rate * uy, v * psi_rate * ux
+        w[:, :] = 0.0
+        for j in range(amp.size):
+            arg = omega[j] * tn + phase[j]
+            sn, cs = math.sin(arg), math.cos(arg)
+            ch = channel[j]
+            w[0, ch] += amp[j] * sn
+            w[1, ch] += amp[j] * omega[j] * cs
+            w[2, ch] -= amp[j] * omega[j] * omega[j] * sn
+        w[0, 2] += psi
+        w[1, 2] += psi_rate
+        w[2, 2] += psi_acc
+        for d in range(3):
+            for c in range(3):
+                out[d, n, c] = w[d, c]
+            out[3 + d, n, 2] = w[d, 3]
+
+
+def _wave_motion(waves, heading_deg, speed, t_start=(np.inf,), duration=(1.0,), peak=(0.0,),
+                 horizon=math.inf):
+    """A :class:`WaveMotion` with the turn bookkeeping (headings, positions at turn ends) done."""
+    t_start, duration, peak = (np.asarray(a, dtype=float) for a in (t_start, duration, peak))
+    yaw0 = math.pi / 2 - rad(heading_deg)
+    yaw_before = yaw0 + np.concatenate([[0.0], np.cumsum(0.5 * peak * duration)])
+    leg = t_start - np.concatenate([[0.0], (t_start + duration)[:-1]])  # straight time before turn k
+    u = np.stack([np.cos(yaw_before[:-1]), np.sin(yaw_before[:-1])], axis=-1)
+    with np.errstate(invalid="ignore"):  # the sentinel's infinite leg: its positions are never used
+        turn_xy = speed * _turn_path(duration, duration, peak, yaw_before[:-1])
+        p_end = np.cumsum(speed * leg[:, None] * u + turn_xy, axis=0)
+    return WaveMotion(waves, yaw0, speed, t_start, duration, peak, yaw_before, p_end - turn_xy,
+                      p_end, horizon)
+
+
+def _build_ship(cfg: ShipVehicle, rng, base_dir):
+    index = {"roll": 0, "pitch": 1, "yaw": 2, "heave": 3}
+    comps = [(0, rad(cfg.roll_amp_deg), cfg.roll_period_s),
+             (1, rad(cfg.pitch_amp_deg), cfg.pitch_period_s),
+             (2, rad(cfg.yaw_amp_deg), cfg.yaw_period_s),
+             (3, cfg.heave_amp_m, cfg.heave_period_s)]
+    comps += [(index[c.axis], c.amp_m if c.axis == "heave" else rad(c.amp_deg), c.period_s)
+              for c in cfg.extra]
+    ch, amp, period = (np.array(v) for v in zip(*comps))
+    # One draw in a documented order (primaries roll, pitch, yaw, heave, then extras); a zero
+    # amplitude still consumes its phase, so editing one amplitude leaves the others' phases.
+    phase = rng.uniform(0.0, 2 * np.pi, size=len(comps))
+    waves = _Multisine(amp.astype(float), 2 * np.pi / period, phase, ch.astype(int))
+    return _wave_motion(waves, cfg.heading_deg, cfg.speed_m_s)
+
+
+def _band_tones(rng, rms, cfg: LandVehicle, channel):
+    """One tone per equal slice of the vibration band, flat amplitudes with total RMS ``rms``."""
+    n, lo, hi = cfg.vibration_tones, cfg.vibration_low_hz, cfg.vibration_high_hz
+    # A random frequency inside each slice: no common period, so the signal never repeats.
+    f = lo + (np.arange(n) + rng.uniform(size=n)) * (hi - lo) / n
+    phase = rng.uniform(0.0, 2 * np.pi, size=n)
+    return np.full(n, rms * math.sqrt(2.0 / n)), 2 * np.pi * f, phase, np.full(n, channel)
+
+
+def _build_land(cfg: LandVehicle, rng, base_dir):
+    roll, pitch, heave = (_band_tones(rng, rms, cfg, c) for c, rms in
+                          ((0, rad(cfg.roll_rms_deg)), (1, rad(cfg.pitch_rms_deg)),
+                           (3, cfg.vertical_accel_rms_m_s2)))
+    heave = (heave[0] / heave[1] ** 2,) + heave[1:]  # acceleration → position amplitude
+    waves = _Multisine(*(np.concatenate(x) for x in zip(roll, pitch, heave)))
+    # Turns in batches until one ends past the horizon; the batch size only fixes the draw order.
+    starts, durs, peaks, t_end, n = [], [], [], 0.0, 256
+    while t_end <= cfg.horizon_s:
+        gap = rng.uniform(0.5, 1.5, n) * cfg.turn_gap_s
+        dur = rng.uniform(cfg.turn_min_duration_s, cfg.turn_max_duration_s, n)
+        peak = (rng.uniform(cfg.min_turn_rate_fraction, 1.0, n) * rad(cfg.max_turn_rate_deg_s)
+                * rng.choice([-1.0, 1.0], n))
+        s = t_end + np.cumsum(gap) + np.concatenate([[0.0], np.cumsum(dur)[:-1]])
+        starts.append(s), durs.append(dur), peaks.append(peak)
+        t_end = s[-1] + dur[-1]
+    return _wave_motion(waves, cfg.heading_deg, cfg.speed_m_s, *map(np.concatenate,
+                        (starts, durs, peaks)), horizon=cfg.horizon_s)
+
+
+# --------------------------------------------------------------------------------------------- recorded
+_READERS: dict[str, Callable[..., dict[str, np.ndarray]]] = {".csv": read_table,
+                                                            ".gz": read_table}
+"""Track readers by file suffix (``read_table(path, required, optional)`` → columns); a new log
+format is one more reader here."""
+
+_ATTITUDE, _PATH = ("t", "roll", "pitch", "yaw"), ("x", "y", "z")
+
+
+@dataclass(frozen=True, eq=False)
+class RecordedMotion(VehicleMotion):
+    path: Path
+    offset: float
+    spline: CubicSpline  # file time -> (roll, pitch, unwrapped yaw, x, y, z)
+
+    def _evaluate(self, t):
+        tf = t + self.offset
+        lo, hi = self.spline.x[0], self.spline.x[-1]
+        tol = 1e-9 * max(1.0, abs(lo), abs(hi))  # rounding of t + offset, not a real excursion
+        bad = (tf < lo - tol) | (tf > hi + tol)
+        if np.any(bad):
+            tb = t[np.argmax(bad)]
+            raise WorkbenchError(f"{self.path}: t = {tb:g} s (file time {tb + self.offset:g} s) is "
+                                 f"outside the recording [{lo:g}, {hi:g}] s")
+        d = [self.spline(tf, n) for n in range(3)]
+        return d[0][:, :3], d[1][:, :3], d[2][:, :3], d[0][:, 3:], d[1][:, 3:], d[2][:, 3:]
+
+
+def _build_recorded(cfg: RecordedVehicle, rng, base_dir):
+    path = Path(cfg.file)
+    path = path if path.is_absolute() else Path(base_dir) / path
+    reader = _READERS.get(path.suffix.lower())
+    if reader is None:
+        raise WorkbenchError(f"{path}: unsupported recording format '{path.suffix}' "
+                             f"(supported: {', '.join(sorted(_READERS))})")
+    if not path.is_file():
+        raise WorkbenchError(f"{path}: recorded vehicle file not found")
+    cols = reader(path, _ATTITUDE, _PATH)  # checks columns, finiteness, increasing time
+    present = [n in cols for n in _PATH]
+    if any(present) and not all(present):  # a path needs x, y and z
+        missing = [n for n, h in zip(_PATH, present) if not h]
+        raise WorkbenchError(f"{path}: missing column {missing[0]!r} (x, y, z come together)")
+    t = cols["t"]
+    if t.size < 2:
+        raise WorkbenchError(f"{path}: need at least 2 samples, got {t.size}")
+    # Unwrap yaw so that a ±π crossing is not interpolated as a full turn the other way.
+    y = [cols["roll"], cols["pitch"], np.unwrap(cols["yaw"])]
+    y += [cols.get(n, np.zeros_like(t)) for n in _PATH]
+    return RecordedMotion(path, cfg.time_offset_s, CubicSpline(t, np.stack(y, axis=-1), axis=0))
+
+
+# --------------------------------------------------------------------------------------------- build
+_BUILDERS = {StaticVehicle: lambda cfg, rng, base_dir: StaticMotion(
+                 (rad(cfg.roll_deg), rad(cfg.pitch_deg), math.pi / 2 - rad(cfg.heading_deg))),
+             ShipVehicle: _build_ship, LandVehicle: _build_land, RecordedVehicle: _build_recorded}
+
+
+def build(config, rng: np.random.Generator, base_dir=".") -> VehicleMotion:
+    """Build the vehicle motion of a scenario.
+
+    Parameters
+    ----------
+    config : StaticVehicle, ShipVehicle, LandVehicle or RecordedVehicle
+        A validated :data:`VehicleConfig` (a mapping is validated with :func:`parse` first).
+    rng : numpy.random.Generator
+        The run's generator; every random draw of the motion happens here, none in ``sample``.
+    base_dir : path-like
+        Folder that a recorded profile's relative ``file`` is resolved against.
+
+    Returns
+    -------
+    VehicleMotion
+    """
+    if not isinstance(config, Section):
+        config = parse(config)
+    if not isinstance(rng, np.random.Generator):
+        raise TypeError(f"rng: expected numpy.random.Generator, got {type(rng).__name__}")
+    return _BUILDERS[type(config)](config, rng, base_dir)

@@ -1,0 +1,228 @@
+"""Key performance indicators of a run: pointing accuracy, acquisition, torque use, estimates,
+and 47 CFR 25.222 transmit compliance.
+
+All inputs are arrays sampled on the log time base; angles in radians in, degrees out (the keys
+say so) — except :func:`transmit_state`, which takes degrees like :mod:`workbench.compliance`.
+The pointing requirement is 0.2° (47 CFR 25.222).
+
+Phases of a run
+---------------
+*Acquisition* ends at the acquisition time :func:`acquisition_time`: the first sample time
+``t_a`` from which the error stays ≤ 0.2° for at least 1 s (every sample in
+``[t_a, t_a + 1 s]``, and the run lasts that long). A later excursion does not move ``t_a``:
+it is a tracking loss, and it is scored. *Tracking* is everything from ``t_a`` on. A run that
+never acquires has no acquisition to discount: its tracking phase is the whole run.
+
+Keys of :func:`run_kpis`
+------------------------
+=================================== ===========================================================
+``acquisition_time_s``              lock confirmed: ``t_a`` + hold [s] (``None``: never acquired)
+``pointing_error_rms_deg``          RMS error over the tracking phase [deg]
+``pointing_error_p95_deg``          95th percentile, tracking phase [deg]
+``pointing_error_max_deg``          maximum, tracking phase [deg]
+``time_within_0_2deg_fraction``     fraction of tracking samples with error ≤ 0.2°
+``pointing_error_*_all_deg``,       the same over the whole run (acquisition included)
+``time_within_0_2deg_all_fraction``
+``torque_rms|peak_<axis>_nm``       per axis [N·m]
+``saturation_<axis>_fraction``      fraction of samples at the torque limit (limited axes only)
+``<slot>_<group>_rmse|max|bias_…``  estimate − truth statistics (:func:`estimate_kpis`)
+``tx_fraction``, ``muted_fraction`` time fractions of the terminal's transmit state
+``mute_count``                      transmit → muted transitions
+``cfr25222_*``                      violations of (a), (b), (c), their sum, seconds of (a), pass
+=================================== ===========================================================
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from workbench import AXES
+
+POINTING_LIMIT_DEG = 0.2
+ACQUISITION_HOLD_S = 1.0
+"""How long the error must stay within the threshold for the antenna to count as acquired."""
+
+
+def pointing_kpis(error_rad: np.ndarray, suffix: str = "") -> dict:
+    """RMS, 95th percentile and maximum pointing error [deg], and the time fraction within 0.2°.
+
+    ``suffix`` goes before the unit (``"_all"`` → ``pointing_error_rms_all_deg``).
+    """
+    err = np.degrees(np.asarray(error_rad, dtype=float))
+    if err.size == 0:
+        return {}
+    return {
+        f"pointing_error_rms{suffix}_deg": float(np.sqrt(np.mean(err**2))),
+        f"pointing_error_p95{suffix}_deg": float(np.percentile(err, 95)),
+        f"pointing_error_max{suffix}_deg": float(np.max(err)),
+        f"time_within_0_2deg{suffix}_fraction": float(np.mean(err <= POINTING_LIMIT_DEG)),
+    }
+
+
+def acquisition_time(t, error_rad, threshold_deg: float = POINTING_LIMIT_DEG,
+                     hold_s: float = ACQUISITION_HOLD_S) -> float | None:
+    """First sample time from which the error stays ≤ ``threshold_deg`` for ``hold_s``.
+
+    Parameters
+    ----------
+    t : array (n,)
+        Sample times [s], increasing.
+    error_rad : array (n,)
+        Pointing error [rad].
+    threshold_deg, hold_s : float
+        The window ``[t_a, t_a + hold_s]`` (both ends included, 1 ns tolerance) must hold only
+        samples within the threshold and must end inside the run.
+
+    Returns
+    -------
+    float or None
+        ``t_a`` [s], or ``None`` if no such window exists.
+    """
+    t = np.asarray(t, dtype=float)
+    ok = np.degrees(np.asarray(error_rad, dtype=float)) <= threshold_deg  # NaN: not ok
+    if t.size == 0:
+        return None
+    tol = 1e-9
+    # The window from sample j is clean when the first bad sample at or after j comes later than
+    # t_j + hold_s: O(n) with a reversed running minimum, no loop over start candidates.
+    n = t.size
+    idx = np.where(ok, n, np.arange(n))
+    next_bad = np.minimum.accumulate(idx[::-1])[::-1]
+    t_bad = np.append(t, np.inf)[next_bad]
+    good = ok & (t_bad > t + hold_s + tol) & (t + hold_s <= t[-1] + tol)
+    first = np.flatnonzero(good)
+    return float(t[first[0]]) if first.size else None
+
+
+def torque_kpis(tau: np.ndarray, limit: np.ndarray | None = None) -> dict:
+    """Torque RMS and peak per axis [N·m], and the fraction of time at the limit."""
+    tau = np.asarray(tau, dtype=float)
+    out = {}
+    for i, axis in enumerate(AXES):
+        out[f"torque_rms_{axis}_nm"] = float(np.sqrt(np.mean(tau[:, i] ** 2)))
+        out[f"torque_peak_{axis}_nm"] = float(np.max(np.abs(tau[:, i])))
+        if limit is not None and np.isfinite(limit[i]):
+            out[f"saturation_{axis}_fraction"] = float(
+                np.mean(np.abs(tau[:, i]) >= limit[i] * (1 - 1e-12)))
+    return out
+
+
+def estimate_kpis(errors: dict) -> dict:
+    """RMS, max and mean (bias) of estimate errors per axis; angles and rates in degrees.
+
+    ``errors`` maps ``"<slot>.<group>"`` (e.g. ``"estimator.angle"``) to ``estimate − truth``
+    (n, 3) in rad or rad/s. The statistics go through :func:`estimate_kpis_from_sums`, as a
+    streamed run's do.
+    """
+    sums = []
+    for err in errors.values():
+        e = np.asarray(err, dtype=float)
+        sums += [(np.sum(e[:, i]), np.sum(e[:, i] ** 2), np.max(np.abs(e[:, i])), e.shape[0])
+                 for i in range(len(AXES))]
+    return estimate_kpis_from_sums([(name,) for name in errors], np.array(sums).reshape(-1, 4))
+
+
+def estimate_kpis_from_sums(groups, sums) -> dict:
+    """:func:`estimate_kpis` from running sums (a streamed run keeps no per-sample errors).
+
+    ``groups``: ``(name, …)`` per scored group of three axes, in the order of the rows of
+    ``sums``; ``sums[j] = (Σe, Σe², max|e|, n)`` in rad (rad/s).
+    """
+    out = {}
+    row = 0
+    for group in groups:
+        slot, kind = group[0].split(".", 1)
+        unit = "deg_s" if kind == "rate" else "deg"
+        for axis in AXES:
+            s, ss, m, n = sums[row]
+            out[f"{slot}_{kind}_rmse_{axis}_{unit}"] = float(np.degrees(np.sqrt(ss / n)))
+            out[f"{slot}_{kind}_max_{axis}_{unit}"] = float(np.degrees(m))
+            out[f"{slot}_{kind}_bias_{axis}_{unit}"] = float(np.degrees(s / n))
+            row += 1
+    return out
+
+
+def transmit_state(t, error_deg, **logic) -> np.ndarray:
+    """The terminal's transmit state per sample (1 transmitting, 0 muted), for logging.
+
+    ``logic``: ``mute_threshold_deg`` (0.5), ``mute_delay_s`` (0.05), ``resume_deg`` (0.2),
+    ``resume_dwell_s`` (0), ``start_muted`` (True); see :mod:`workbench.compliance`. For a run
+    streamed in chunks use :class:`workbench.scoring.compliance.MuteLogic` (it keeps its state).
+    """
+    from workbench.scoring.compliance import transmit_state as state
+
+    return state(t, error_deg, **logic)
+
+
+def compliance_kpis(report) -> dict:
+    """Flat KPI keys of a :class:`workbench.scoring.compliance.ComplianceReport`."""
+    return {
+        "tx_fraction": report.tx_fraction,
+        "muted_fraction": report.muted_fraction,
+        "mute_count": report.mute_count,
+        "cfr25222_transmit_violations": len(report.transmit_violations),  # (a)
+        "cfr25222_transmit_violation_s": report.transmit_violation_s,
+        "cfr25222_late_mutes": len(report.late_mutes),  # (b)
+        "cfr25222_early_resumes": len(report.early_resumes),  # (c)
+        "cfr25222_violations": report.violations,
+        "cfr25222_pass": report.passed,
+    }
+
+
+def run_kpis(t, error_rad, tau=None, tau_limit=None, estimate_errors=None, *, tx=None,
+             acquisition_deg: float = POINTING_LIMIT_DEG, hold_s: float = ACQUISITION_HOLD_S,
+             mute: dict | None = None) -> dict:
+    """Every KPI of a finished run (the keys are listed in the module docstring).
+
+    Parameters
+    ----------
+    t : array (n,)
+        Sample times [s].
+    error_rad : array (n,)
+        True pointing error [rad].
+    tau : array (n, 3), optional
+        Applied torque [N·m].
+    tau_limit : array (3,), optional
+        Torque limit per axis (``inf``: unlimited).
+    estimate_errors : dict, optional
+        ``estimate − truth`` per group, as for :func:`estimate_kpis`.
+    tx : array (n,), optional
+        The transmit state if already computed (e.g. logged chunk by chunk with
+        :class:`~workbench.scoring.compliance.MuteLogic`); computed with ``mute`` otherwise.
+    acquisition_deg, hold_s : float
+        The acquisition criterion (:func:`acquisition_time`).
+    mute : dict, optional
+        Mute-logic keywords of :func:`transmit_state`.
+    """
+    from workbench.scoring.compliance import check
+
+    t = np.asarray(t, dtype=float)
+    err = np.asarray(error_rad, dtype=float)
+    t_a = acquisition_time(t, err, acquisition_deg, hold_s)
+    # Acquired = confirmed: the error has stayed within the threshold for hold_s (a terminal
+    # declares lock after such a dwell). The tracking phase starts at the confirmation.
+    t_lock = None if t_a is None else t_a + hold_s
+    out = {"acquisition_time_s": t_lock}
+    tracking = err if t_lock is None else err[t >= t_lock - 1e-9]
+    out.update(pointing_kpis(tracking))
+    out.update(pointing_kpis(err, "_all"))
+    if tau is not None and len(tau):
+        out.update(torque_kpis(tau, tau_limit))
+    if estimate_errors:
+        out.update(estimate_kpis(estimate_errors))
+    if t.size:
+        err_deg = np.degrees(err)
+        if tx is None:
+            tx = transmit_state(t, err_deg, **(mute or {}))
+        out.update(compliance_kpis(check(t, err_deg, tx)))
+    return out
+
+
+def format_kpis(kpis: dict) -> str:
+    """A two-column table of KPIs."""
+    width = max((len(k) for k in kpis), default=10)
+    rows = []
+    for key, value in kpis.items():
+        text = f"{value:.6g}" if isinstance(value, float) else str(value)
+        rows.append(f"{key:<{width}}  {text}")
+    return "\n".join(rows)
