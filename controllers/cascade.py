@@ -42,34 +42,34 @@ import numba as nb
 import numpy as np
 from pydantic import Field, model_validator
 
-import workbench._numba_cache  # noqa: F401  (before any @njit: cross-file stale-cache safety)
 from controllers.common import (
+    IDEAL_ANGLES,
+    REFERENCE,
+    TORQUE,
     ControllerBase,
     PerAxis,
     PerAxisOrZero,
     ReferenceFilter,
-    angle_input,
+    angle_source,
     axis_models,
     clamp,
     estimator_rates,
-    estimator_slot,
     filter_reference,
+    has_estimator,
     per_axis,
     python_wrap,
     reference_filter,
-    sensor_offset,
     timing,
     wrap,
 )
 from workbench import AXES
-from workbench.sim import bus as B
+from workbench.components import CONTROLLERS, STEP_SIGNATURE, Fields, Input, Model, Output, Spec
 from workbench.errors import WorkbenchError
 from workbench.models.kinematics_nb import DH_SIZE, chain_frames, solve_axes
-from workbench.components.registry import CONTROLLERS
-from workbench.sim.runner import Built
 from workbench.scenario.schema import Positive, Section, rad
 
-COLUMNS = [f"{g}_{a}" for g in ("error", "rate_ref", "rate", "rate_ff", "torque_i") for a in AXES]
+COLUMNS = tuple(f"{g}_{a}" for g in ("error", "rate_ref", "rate", "rate_ff", "torque_i")
+                for a in AXES)
 Margin = Annotated[float, Field(gt=0, lt=90)]
 FF_MODES = {"none": 0, "vehicle": 1, "reference": 2}
 
@@ -159,85 +159,90 @@ def cascade_law(cfg: CascadeConfig, params, dt: float, every: int, latency: int,
                       feedforward, cfg.reference_filter_hz)
 
 
-# f: T, reference filter Φ (4), ω_f, DH (12), then per axis:
-F_T, F_PHI, F_WF, F_DH = 0, 1, 5, 6
-F_AXIS = F_DH + DH_SIZE
-KP, KPIT, KV, KVIT, AWG, TMAX, RLIM = range(7)
-NFA = 7
-# i: offsets (−1: absent) and the feed-forward mode
-I_REF, I_ANGLE, I_RATE, I_GYRO, I_BASE, I_FF, I_TAU, I_SLOT = range(8)
-# s: init, per axis (I_p, I_v, filter x1, x2); the kinematics live in registers (no scratch)
-S_INIT, S_AXIS = 0, 1
-SIP, SIV, SR1, SR2 = range(4)
-NSA = 4
-N_S = S_AXIS + 3 * NSA
+AXIS = Fields(kp=1, kpit=1, kv=1, kvit=1, awg=1, tmax=1, rate_limit=1)
+"""Per-axis parameters: K_p, K_pi·T, K_v, K_vi·T, the back-calculation gain T/T_t, τ_max and the
+bound on ω_ref."""
+AXIS_STATE = Fields(ip=1, iv=1, ref1=1, ref2=1)
+"""Per-axis state: the position and rate integrators, the reference filter (x1, x2); the
+kinematics live in registers (no scratch)."""
+SPEC = Spec(params=Fields(T=1, phi=4, wf=1, dh=DH_SIZE, axes=3 * AXIS.size),
+            state=Fields(init=1, axes=3 * AXIS_STATE.size),
+            ints=Fields(feedforward=1),
+            inputs=(REFERENCE, Input("angle", 3, "estimator:angle"),
+                    Input("rate", 3, "estimator:rate", optional=True),
+                    Input("gyro", 3, "sensors.{gyro}", optional=True),
+                    Input("base", 3, "sensors.{base_gyro}", optional=True)),
+            outputs=(Output(columns=COLUMNS, diagnostic=True), TORQUE))
+"""Inputs: the measured joint rate (``rate``, or reconstructed from the dish ``gyro``), the base
+gyro (absent: −1)."""
+P, S, I = SPEC.P, SPEC.S, SPEC.I
+A, AS = AXIS.at, AXIS_STATE.at
+NFA, NSA = AXIS.size, AXIS_STATE.size
 
 
-def pack(law: CascadeLaw, dh_array) -> np.ndarray:
-    f = np.zeros(F_AXIS + 3 * NFA)
-    f[F_T] = law.T
-    f[F_PHI:F_PHI + 4] = reference_filter(law.reference_filter_hz, law.T)
-    f[F_WF] = 2.0 * math.pi * law.reference_filter_hz
-    f[F_DH:F_DH + DH_SIZE] = dh_array
+def law_params(law: CascadeLaw, dh_array) -> dict:
+    """The float parameters of the compiled law, by field."""
+    axes = []
     for a in range(3):
-        p = F_AXIS + a * NFA
-        f[p + KP], f[p + KPIT] = law.kp[a], law.kpi[a] * law.T
-        f[p + KV], f[p + KVIT] = law.kv[a], law.kvi[a] * law.T
-        f[p + AWG] = law.T / law.tracking_time[a] if (law.kvi[a] > 0 and
-                                                      np.isfinite(law.tracking_time[a])) else 0.0
-        f[p + TMAX], f[p + RLIM] = law.tau_max[a], law.rate_limit
-    return f
+        awg = law.T / law.tracking_time[a] if (law.kvi[a] > 0 and
+                                               np.isfinite(law.tracking_time[a])) else 0.0
+        axes.append(AXIS.pack({"kp": law.kp[a], "kpit": law.kpi[a] * law.T, "kv": law.kv[a],
+                               "kvit": law.kvi[a] * law.T, "awg": awg, "tmax": law.tau_max[a],
+                               "rate_limit": law.rate_limit}))
+    return {"T": law.T, "phi": reference_filter(law.reference_filter_hz, law.T),
+            "wf": 2.0 * math.pi * law.reference_filter_hz, "dh": dh_array,
+            "axes": np.concatenate(axes)}
 
 
-@nb.njit(B.STEP_SIGNATURE, cache=True)
+@nb.njit(STEP_SIGNATURE, cache=True)
 def cascade_step(f, i, s, bus, k):
     """Runner step of ``cascade``."""
-    first = s[S_INIT] == 0.0
-    ang = i[I_ANGLE]
+    first = s[S.init] == 0.0
+    ang = i[I.angle]
     t0, t1, t2 = bus[ang], bus[ang + 1], bus[ang + 2]
     theta = (t0, t1, t2)
-    base = i[I_BASE]
+    base = i[I.base]
     wb0, wb1, wb2 = 0.0, 0.0, 0.0
     if base >= 0:
         wb0, wb1, wb2 = bus[base], bus[base + 1], bus[base + 2]
     rate = (0.0, 0.0, 0.0)
     ff = (0.0, 0.0, 0.0)
-    if i[I_RATE] >= 0:
-        rate = (bus[i[I_RATE]], bus[i[I_RATE] + 1], bus[i[I_RATE] + 2])
-    if i[I_RATE] < 0 or i[I_FF] == 1:  # the joint axes at the measured angles are needed
-        R, z0, z1, z2 = chain_frames(f, F_DH, t0, t1, t2)
-        if i[I_RATE] < 0:  # R_vd·ω_dish − ω_base = Σ z_j q̇_j
-            g = i[I_GYRO]
+    if i[I.rate] >= 0:
+        rate = (bus[i[I.rate]], bus[i[I.rate] + 1], bus[i[I.rate] + 2])
+    if i[I.rate] < 0 or i[I.feedforward] == 1:  # the joint axes at the measured angles are needed
+        R, z0, z1, z2 = chain_frames(f, P.dh, t0, t1, t2)
+        if i[I.rate] < 0:  # R_vd·ω_dish − ω_base = Σ z_j q̇_j
+            g = i[I.gyro]
             w0, w1, w2 = bus[g], bus[g + 1], bus[g + 2]
             rate = solve_axes(z0, z1, z2, R[0] * w0 + R[1] * w1 + R[2] * w2 - wb0,
                               R[3] * w0 + R[4] * w1 + R[5] * w2 - wb1,
                               R[6] * w0 + R[7] * w1 + R[8] * w2 - wb2)
-        if i[I_FF] == 1:  # the joint rates that cancel the vehicle's rotation
+        if i[I.feedforward] == 1:  # the joint rates that cancel the vehicle's rotation
             ff = solve_axes(z0, z1, z2, -wb0, -wb1, -wb2)
-    phi = f[F_PHI:F_PHI + 4]
+    phi = f[P.phi:P.phi + 4]
     for a in range(3):
-        p = F_AXIS + a * NFA
-        q = S_AXIS + a * NSA
-        r = bus[i[I_REF] + a]
+        p = P.axes + a * NFA
+        q = S.axes + a * NSA
+        r = bus[i[I.reference] + a]
         if first:
-            s[q + SIP], s[q + SIV], s[q + SR1], s[q + SR2] = 0.0, 0.0, r, 0.0
-        rd, _ = filter_reference(phi, f[F_WF], s, q + SR1, r)
-        ff_a = rd if i[I_FF] == 2 else ff[a]
+            s[q + AS.ip], s[q + AS.iv], s[q + AS.ref1], s[q + AS.ref2] = 0.0, 0.0, r, 0.0
+        rd, _ = filter_reference(phi, f[P.wf], s, q + AS.ref1, r)
+        ff_a = rd if i[I.feedforward] == 2 else ff[a]
         e = wrap(r - theta[a])
-        w_free = f[p + KP] * e + s[q + SIP] + ff_a
-        w_ref = clamp(w_free, f[p + RLIM])
+        w_free = f[p + A.kp] * e + s[q + AS.ip] + ff_a
+        w_ref = clamp(w_free, f[p + A.rate_limit])
         e_w = w_ref - rate[a]
-        i_v = s[q + SIV]
-        v = f[p + KV] * e_w + i_v
-        u = clamp(v, f[p + TMAX])
-        s[q + SIV] = i_v + f[p + KVIT] * e_w + f[p + AWG] * (u - v)
+        i_v = s[q + AS.iv]
+        v = f[p + A.kv] * e_w + i_v
+        u = clamp(v, f[p + A.tmax])
+        s[q + AS.iv] = i_v + f[p + A.kvit] * e_w + f[p + A.awg] * (u - v)
         if u == v and w_ref == w_free:
-            s[q + SIP] += f[p + KPIT] * e
-        bus[i[I_TAU] + a] = u
-        o = i[I_SLOT]
+            s[q + AS.ip] += f[p + A.kpit] * e
+        bus[i[I.torque] + a] = u
+        o = i[I.out]
         bus[o + a], bus[o + 3 + a], bus[o + 6 + a] = e, w_ref, rate[a]
         bus[o + 9 + a], bus[o + 12 + a] = ff_a, i_v
-    s[S_INIT] = 1.0
+    s[S.init] = 1.0
 
 
 class CascadeReference:
@@ -313,47 +318,50 @@ def _base_gyro(cfg: CascadeConfig, ctx, rate_source: str) -> Optional[str]:
 
 
 def _inputs(cfg: CascadeConfig, ctx):
-    """Resolve rate source, base rate and feed-forward; returns the int offsets and the mode."""
+    """Resolve rate source, base rate and feed-forward: the inputs' sources, the feed-forward mode,
+    the rate source, and why the law reads the truth (or ``None``)."""
     rate_source = cfg.rate_source
     if rate_source == "auto":
-        rate_source = "estimator" if estimator_slot(ctx) is not None else "gyro"
+        rate_source = "estimator" if has_estimator(ctx) else "gyro"
     base_name = _base_gyro(cfg, ctx, rate_source)
-    base = -1 if base_name is None else sensor_offset(ctx, base_name, "base_gyro")
-    relative = rate_source == "truth" or base >= 0
-    if rate_source == "truth" and base < 0:
-        base = B.VEH_OMEGA  # ideal sensors all round: the vehicle's true rate
-    rate, gyro = -1, -1
+    base = None if base_name is None else f"sensors.{base_name}"
+    relative = rate_source == "truth" or base is not None
+    ideal = None
+    if rate_source == "truth":
+        ideal = 'controller.rate_source = "truth": ideal joint-rate sensors (study mode)'
+        if base is None:
+            base = "vehicle_omega"  # ideal sensors all round: the vehicle's true rate
+    rate, gyro = None, None
     if rate_source == "estimator":
         rate = estimator_rates(ctx)
     elif rate_source == "truth":
-        rate = B.QD
+        rate = "qd"
     else:
-        gyro_cfg = (ctx.scenario.config.sensors or {}).get(cfg.gyro)
+        gyro_cfg = ctx.sensor_config(cfg.gyro)
         if gyro_cfg is not None and getattr(gyro_cfg, "mount", "dish") != "dish":
             raise WorkbenchError(f"controller.gyro: sensor {cfg.gyro!r} must be mounted on the "
                                  f"dish")
-        gyro = sensor_offset(ctx, cfg.gyro, "gyro")
+        gyro = f"sensors.{cfg.gyro}"
     ff = cfg.feedforward
     if ff == "auto":
-        ff = "vehicle" if relative and base >= 0 else "none"
-    if ff == "vehicle" and not (relative and base >= 0):
+        ff = "vehicle" if relative and base is not None else "none"
+    if ff == "vehicle" and not (relative and base is not None):
         raise WorkbenchError("controller.feedforward: \"vehicle\" needs a base gyro and joint "
                              "rates relative to the vehicle (a base gyro in the rate source)")
-    return rate, gyro, base, ff, rate_source
+    return {"rate": rate, "gyro": gyro, "base": base}, ff, rate_source, ideal
 
 
-@CONTROLLERS.register("cascade", CascadeConfig,
+@CONTROLLERS.register("cascade", CascadeConfig, SPEC, cascade_step,
                       "inertial rate PI inside a position loop, vehicle-rate feed-forward")
-def build_cascade(cfg: CascadeConfig, ctx) -> Built:
+def build_cascade(cfg: CascadeConfig, ctx) -> Model:
     every, _, latency = timing(cfg, ctx)
-    angle, _ = angle_input(cfg, ctx)
-    rate, gyro, base, ff, _ = _inputs(cfg, ctx)
+    angle = angle_source(cfg, ctx)
+    sources, ff, _, ideal = _inputs(cfg, ctx)
     law = cascade_law(cfg, ctx.plant.params, ctx.dt, every, latency, ff)
-    slot = ctx.layout.add("controller", COLUMNS)
-    i = np.array([B.Q_REF, angle, rate, gyro, base, FF_MODES[ff], B.TAU_CMD, slot.offset],
-                 dtype=np.int64)
-    return Built("cascade", cascade_step, pack(law, ctx.plant.dh_array), i, np.zeros(N_S), every,
-                 [slot], latency=latency)
+    if angle == "q":
+        ideal = IDEAL_ANGLES if ideal is None else f"{IDEAL_ANGLES}; {ideal}"
+    return Model(params=law_params(law, ctx.plant.dh_array), ints={"feedforward": FF_MODES[ff]},
+                 every=every, latency=latency, sources={"angle": angle, **sources}, ideal=ideal)
 
 
 def report(cfg: CascadeConfig, ctx):

@@ -27,7 +27,7 @@ import numpy as np
 
 import workbench._numba_cache  # noqa: F401  (before any @njit: cross-file stale-cache safety)
 from workbench import AXES
-from workbench.sim import bus as B
+from workbench.components import Input, Output
 from workbench.errors import WorkbenchError
 from workbench.scenario.schema import NonNegative, Positive, Section
 
@@ -81,51 +81,27 @@ def axis_models(params, T: float, delay_s: float) -> list[AxisModel]:
 def timing(cfg, ctx) -> tuple[int, float, int]:
     """(plant steps per update, controller period [s], latency in plant steps)."""
     every = ctx.every(cfg.rate_hz, "controller.rate_hz")
-    n = cfg.latency_s / ctx.dt
-    if abs(n - round(n)) > 1e-6:
-        raise WorkbenchError(f"controller.latency_s: {cfg.latency_s:g} s is not a whole number "
-                             f"of plant steps ({ctx.dt:g} s each)")
-    return every, every * ctx.dt, int(round(n))
+    return every, every * ctx.dt, ctx.steps(cfg.latency_s, what="controller.latency_s")
 
 
-def _slot(ctx, name: str):
-    try:
-        return ctx.layout.get(name)
-    except KeyError:
-        return None
+def has_estimator(ctx) -> bool:
+    """Whether the scenario's estimator gives per-axis angles and rates."""
+    return ctx.has("estimator:angle") and ctx.has("estimator:rate")
 
 
-def estimator_slot(ctx):
-    """The estimator's slot if it has per-axis angles and rates, else ``None``."""
-    slot = _slot(ctx, "estimator")
-    if slot is None or not all(f"angle_{a}" in slot.columns and f"rate_{a}" in slot.columns
-                               for a in AXES):
-        return None
-    return slot
+IDEAL_ANGLES = 'controller.angle_source = "truth": an ideal angle sensor (study mode)'
 
 
-def sensor_offset(ctx, name: str, key: str, size: int = 3) -> int:
-    """Bus offset of the sensor ``name``; a clear error naming ``controller.<key>`` otherwise."""
-    slot = _slot(ctx, f"sensors.{name}")
-    if slot is None:
-        raise WorkbenchError(f"controller.{key}: no sensor named {name!r} in this scenario "
-                             f"(add [sensors.{name}])")
-    if slot.size != size:
-        raise WorkbenchError(f"controller.{key}: sensor {name!r} gives {slot.size} values, "
-                             f"expected {size}")
-    return slot.offset
-
-
-def angle_input(cfg, ctx, prefer: str = "estimator") -> tuple[int, str]:
-    """(bus offset of the 3 joint angles the controller feeds back, which source it is).
+def angle_source(cfg, ctx, prefer: str = "estimator") -> str:
+    """The signal of the 3 joint angles the controller feeds back (an input's source).
 
     ``prefer``: what ``"auto"`` takes when both an estimator and the encoder are there (a
     controller with its own Kalman filter wants the raw encoder)."""
     source = cfg.angle_source
-    est = estimator_slot(ctx)
-    has_encoder = _slot(ctx, f"sensors.{cfg.encoder}") is not None
+    est = has_estimator(ctx)
+    has_encoder = ctx.has(f"sensors.{cfg.encoder}")
     if source == "auto":
-        if est is not None and (prefer == "estimator" or not has_encoder):
+        if est and (prefer == "estimator" or not has_encoder):
             source = "estimator"
         elif has_encoder:
             source = "encoder"
@@ -134,22 +110,27 @@ def angle_input(cfg, ctx, prefer: str = "estimator") -> tuple[int, str]:
                                  f"{cfg.encoder!r} to feed back (add one, or set angle_source = "
                                  "\"truth\" for an ideal measurement)")
     if source == "estimator":
-        if est is None:
+        if not est:
             raise WorkbenchError("controller.angle_source: \"estimator\" needs an [estimator] "
                                  "with per-axis angle estimates")
-        return est.offset + est.columns.index(f"angle_{AXES[0]}"), source
+        return "estimator:angle"
     if source == "encoder":
-        return sensor_offset(ctx, cfg.encoder, "encoder"), source
-    return B.Q, source
+        return f"sensors.{cfg.encoder}"
+    return "q"
 
 
-def estimator_rates(ctx) -> int:
-    """Bus offset of the estimator's three ``rate_<axis>`` columns."""
-    est = estimator_slot(ctx)
-    if est is None:
+def estimator_rates(ctx) -> str:
+    """The signal of the estimator's three ``rate_<axis>`` columns."""
+    if not has_estimator(ctx):
         raise WorkbenchError("controller: rates from the estimator need an [estimator] with "
                              "per-axis rate estimates")
-    return est.offset + est.columns.index(f"rate_{AXES[0]}")
+    return "estimator:rate"
+
+
+REFERENCE = Input("reference", 3, "q_ref")
+"""The joint reference every controller tracks (the tracker's ``q_ref``)."""
+TORQUE = Output("torque", signal="tau_cmd")
+"""The torque command every controller drives (``tau_cmd``, read by the plant after its latency)."""
 
 
 # --------------------------------------------------------------------------------------------
@@ -263,13 +244,18 @@ def friction_compensation(mode: str, coulomb: float, width: float, rate: float) 
 
 @dataclass
 class DesignContext:
-    """What a design report needs of a :class:`~workbench.sim.runner.BuildContext` (no bus)."""
+    """What a design report needs of a :class:`~workbench.sim.build.BuildContext` (no bus)."""
 
-    plant: object  # workbench.sim.runner.Plant
+    plant: object  # workbench.sim.build.Plant
     dt: float
     plant_hz: float
 
     def every(self, rate_hz: float, what: str) -> int:
-        from workbench.sim.runner import every_from_rate
+        from workbench.scenario.timebase import every
 
-        return every_from_rate(rate_hz, self.plant_hz, what)
+        return every(rate_hz, self.plant_hz, what)
+
+    def steps(self, seconds: float, what: str) -> int:
+        from workbench.scenario.timebase import whole_periods
+
+        return whole_periods(seconds, self.dt, what, "plant steps")

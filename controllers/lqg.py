@@ -32,14 +32,16 @@ from typing import Literal, Optional, Union
 import numba as nb
 import numpy as np
 
-import workbench._numba_cache  # noqa: F401  (before any @njit: cross-file stale-cache safety)
 from controllers.common import (
     FRICTION_MODES,
+    IDEAL_ANGLES,
+    REFERENCE,
+    TORQUE,
     ControllerBase,
     FeedforwardKeys,
     PerAxis,
     ReferenceFilter,
-    angle_input,
+    angle_source,
     axis_models,
     clamp,
     estimator_rates,
@@ -53,13 +55,11 @@ from controllers.common import (
     wrap,
 )
 from workbench import AXES
-from workbench.sim import bus as B
-from workbench.components.registry import CONTROLLERS
-from workbench.sim.runner import Built
+from workbench.components import (CONTROLLERS, STEP_SIGNATURE, Fields, Input, Model, Output,
+                                  Scored, Spec)
 from workbench.scenario.schema import NonNegative, Positive, rad
 
-COLUMNS = [f"{g}_{a}" for g in ("angle", "rate", "error", "integral", "ff") for a in AXES]
-TRUTH = {"angle": "q", "rate": "qd"}
+COLUMNS = tuple(f"{g}_{a}" for g in ("angle", "rate", "error", "integral", "ff") for a in AXES)
 Weights = tuple[NonNegative, NonNegative, NonNegative]
 BRYSON_Q = (1.0 / rad(0.03) ** 2, 1.0 / rad(0.3) ** 2, 1.0 / rad(30.0) ** 2)
 
@@ -124,61 +124,64 @@ def lqg_law(cfg: LqgConfig, params, dt: float, every: int, latency: int) -> LqgL
                   cfg.friction_width_rad_s, cfg.reference_filter_hz)
 
 
-# f: T, reference filter Φ (4), ω_f, then per axis: K (n+1), M (n), Φ (n×n), Γ (n),
-#    τ_max, J, b, T_c, width
-F_T, F_PHI, F_WF, F_AXIS = 0, 1, 5, 6
-# i: offsets and modes
-I_REF, I_ANGLE, I_RATE, I_TAU, I_SLOT, I_N, I_OBS, I_AW, I_FF, I_FRIC = range(10)
-# s: init, then per axis: ∫e, filter x1, x2, x̂⁻ (n), x̂ (n)
+SPEC = Spec(params=Fields(T=1, phi=4, wf=1), state=Fields(init=1),
+            ints=Fields(n=1, observer=1, anti_windup=1, feedforward=1, friction=1),
+            inputs=(REFERENCE, Input("angle", 3, "sensors.{encoder}"),
+                    Input("rate", 3, "estimator:rate", optional=True)),
+            outputs=(Output(columns=COLUMNS, diagnostic=True), TORQUE),
+            scored=(Scored("angle", "q", angle=True), Scored("rate", "qd")))
+"""Parameters: T, the reference filter's Φ (4) and ω_f, then per axis a block of
+:func:`axis_floats` ``(n)``: K (n+1), M (n), Φ (n×n), Γ (n), τ_max, J, b, T_c, width — ``n`` the
+plant-model states (θ, ω and the latency's delay states), known only once designed. State: an
+initialised flag, then per axis ∫e, the reference filter (x1, x2), x̂⁻ (n), x̂ (n). ``observer``:
+0 ``dlqe``, 1 the estimator's rates. Scored: the state estimates, with ``dlqe``."""
+P, S, I = SPEC.P, SPEC.S, SPEC.I
+AXES0, S0 = SPEC.params.size, SPEC.state.size
 
 
 def axis_floats(n: int) -> int:
     return (n + 1) + n + n * n + n + 5
 
 
-def pack(law: LqgLaw) -> np.ndarray:
-    n = law.n
-    f = np.zeros(F_AXIS + 3 * axis_floats(n))
-    f[F_T] = law.T
-    f[F_PHI:F_PHI + 4] = reference_filter(law.reference_filter_hz, law.T)
-    f[F_WF] = 2.0 * math.pi * law.reference_filter_hz
+def pack(law: LqgLaw) -> tuple[dict, np.ndarray]:
+    """The declared float parameters and the per-axis blocks after them."""
+    blocks = []
     for a, d in enumerate(law.designs):
-        p = F_AXIS + a * axis_floats(n)
-        block = np.concatenate([d.K, d.M, d.phi.ravel(), d.gamma,
-                                [law.tau_max[a], law.J[a], law.b[a], law.coulomb[a],
-                                 law.friction_width]])
-        f[p:p + block.size] = block
-    return f
+        blocks.append(np.concatenate([d.K, d.M, d.phi.ravel(), d.gamma,
+                                      [law.tau_max[a], law.J[a], law.b[a], law.coulomb[a],
+                                       law.friction_width]]))
+    return ({"T": law.T, "phi": reference_filter(law.reference_filter_hz, law.T),
+             "wf": 2.0 * math.pi * law.reference_filter_hz}, np.concatenate(blocks))
 
 
-@nb.njit(B.STEP_SIGNATURE, cache=True)
+@nb.njit(STEP_SIGNATURE, cache=True)
 def lqg_step(f, i, s, bus, k):
     """Runner step of ``lqg``: Kalman update, LQR law, saturation, prediction; per axis."""
-    n = i[I_N]
+    n = i[I.n]
     nf = (n + 1) + n + n * n + n + 5
     ns = 3 + 2 * n
-    first = s[0] == 0.0
-    phi_r = f[F_PHI:F_PHI + 4]
+    first = s[S.init] == 0.0
+    phi_r = f[P.phi:P.phi + 4]
     for a in range(3):
-        p = F_AXIS + a * nf
+        p = AXES0 + a * nf
         K = f[p:p + n + 1]
         M = f[p + n + 1:p + 2 * n + 1]
         Phi = f[p + 2 * n + 1:p + 2 * n + 1 + n * n]
         Gam = f[p + 2 * n + 1 + n * n:p + 3 * n + 1 + n * n]
         c = p + 3 * n + 1 + n * n
         tmax, J, b, Tc, width = f[c], f[c + 1], f[c + 2], f[c + 3], f[c + 4]
-        q = 1 + a * ns
+        q = S0 + a * ns
         xp = s[q + 3:q + 3 + n]
         xf = s[q + 3 + n:q + 3 + 2 * n]
-        r = bus[i[I_REF] + a]
-        y = bus[i[I_ANGLE] + a]
+        r = bus[i[I.reference] + a]
+        y = bus[i[I.angle] + a]
         if first:
             s[q], s[q + 1], s[q + 2] = 0.0, r, 0.0
             for j in range(n):
                 xp[j] = 0.0
             xp[0] = y
-        rd, rdd = filter_reference(phi_r, f[F_WF], s, q + 1, r)
-        if i[I_OBS] == 0:
+        rd, rdd = filter_reference(phi_r, f[P.wf], s, q + 1, r)
+        if i[I.observer] == 0:
             nu = wrap(y - xp[0])
             for j in range(n):
                 xf[j] = xp[j] + M[j] * nu
@@ -186,35 +189,35 @@ def lqg_step(f, i, s, bus, k):
             for j in range(n):
                 xf[j] = xp[j]
             xf[0] = y
-            xf[1] = bus[i[I_RATE] + a]
+            xf[1] = bus[i[I.rate] + a]
         e = wrap(xf[0] - r)
         v = -K[0] * s[q] - K[1] * e - K[2] * (xf[1] - rd)
         for j in range(2, n):
             v -= K[j + 1] * xf[j]
         ff = 0.0
-        if i[I_FF] == 1:
+        if i[I.feedforward] == 1:
             ff = J * rdd + b * rd
-        ff += friction_feedforward(i[I_FRIC], Tc, width, rd)
+        ff += friction_feedforward(i[I.friction], Tc, width, rd)
         v += ff
         u = clamp(v, tmax)
         integral = s[q]
         e_meas = wrap(y - r)
-        if i[I_AW] == 0 or u == v or e_meas * v > 0.0:
-            s[q] = integral + f[F_T] * e_meas
+        if i[I.anti_windup] == 0 or u == v or e_meas * v > 0.0:
+            s[q] = integral + f[P.T] * e_meas
         for j in range(n):  # prediction x̂⁻ = Φ x̂ + Γ u
             acc = Gam[j] * u
             for m in range(n):
                 acc += Phi[j * n + m] * xf[m]
             xp[j] = acc
-        bus[i[I_TAU] + a] = u
-        o = i[I_SLOT]
+        bus[i[I.torque] + a] = u
+        o = i[I.out]
         bus[o + a], bus[o + 3 + a], bus[o + 6 + a] = xf[0], xf[1], -e
         bus[o + 9 + a], bus[o + 12 + a] = integral, ff
-    s[0] = 1.0
+    s[S.init] = 1.0
 
 
 def state_size(n: int) -> int:
-    return 1 + 3 * (3 + 2 * n)
+    return S0 + 3 * (3 + 2 * n)
 
 
 class LqgReference:
@@ -259,19 +262,22 @@ class LqgReference:
         return u, terms
 
 
-@CONTROLLERS.register("lqg", LqgConfig, "LQR with integral action + Kalman filter (python-control)")
-def build_lqg(cfg: LqgConfig, ctx) -> Built:
+@CONTROLLERS.register("lqg", LqgConfig, SPEC, lqg_step,
+                      "LQR with integral action + Kalman filter (python-control)")
+def build_lqg(cfg: LqgConfig, ctx) -> Model:
     every, _, latency = timing(cfg, ctx)
     law = lqg_law(cfg, ctx.plant.params, ctx.dt, every, latency)
-    angle, _ = angle_input(cfg, ctx, prefer="encoder" if cfg.observer == "dlqe" else "estimator")
-    rate = estimator_rates(ctx) if cfg.observer == "estimator" else -1
-    slot = ctx.layout.add("controller", COLUMNS)
-    i = np.array([B.Q_REF, angle, rate, B.TAU_CMD, slot.offset, law.n,
-                  0 if cfg.observer == "dlqe" else 1, 0 if cfg.anti_windup == "none" else 1,
-                  int(cfg.feedforward), FRICTION_MODES[cfg.friction_compensation]],
-                 dtype=np.int64)
-    return Built("lqg", lqg_step, pack(law), i, np.zeros(state_size(law.n)), every, [slot],
-                 latency=latency, truth=TRUTH if cfg.observer == "dlqe" else {})
+    dlqe = cfg.observer == "dlqe"
+    angle = angle_source(cfg, ctx, prefer="encoder" if dlqe else "estimator")
+    params, blocks = pack(law)
+    return Model(params=params, params_tail=blocks,
+                 ints={"n": law.n, "observer": 0 if dlqe else 1,
+                       "anti_windup": 0 if cfg.anti_windup == "none" else 1,
+                       "feedforward": int(cfg.feedforward),
+                       "friction": FRICTION_MODES[cfg.friction_compensation]},
+                 state_tail=np.zeros(state_size(law.n) - S0), every=every, latency=latency,
+                 sources={"angle": angle, "rate": None if dlqe else estimator_rates(ctx)},
+                 ideal=IDEAL_ANGLES if angle == "q" else None, scored=None if dlqe else ())
 
 
 def report(cfg: LqgConfig, ctx):

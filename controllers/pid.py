@@ -30,16 +30,18 @@ import numba as nb
 import numpy as np
 from pydantic import Field, model_validator
 
-import workbench._numba_cache  # noqa: F401  (before any @njit: cross-file stale-cache safety)
 from controllers.common import (
     ANTI_WINDUP,
     FRICTION_MODES,
+    IDEAL_ANGLES,
+    REFERENCE,
+    TORQUE,
     ControllerBase,
     FeedforwardKeys,
     PerAxis,
     PerAxisOrZero,
     ReferenceFilter,
-    angle_input,
+    angle_source,
     axis_models,
     clamp,
     filter_reference,
@@ -52,12 +54,10 @@ from controllers.common import (
     wrap,
 )
 from workbench import AXES
-from workbench.sim import bus as B
-from workbench.components.registry import CONTROLLERS
-from workbench.sim.runner import Built
+from workbench.components import CONTROLLERS, STEP_SIGNATURE, Fields, Input, Model, Output, Spec
 from workbench.scenario.schema import Fraction, Positive, Section
 
-COLUMNS = [f"{g}_{a}" for g in ("error", "p", "i", "d", "ff") for a in AXES]
+COLUMNS = tuple(f"{g}_{a}" for g in ("error", "p", "i", "d", "ff") for a in AXES)
 Margin = Annotated[float, Field(gt=0, lt=90)]
 
 
@@ -151,76 +151,76 @@ def pid_law(cfg: PidConfig, params, dt: float, every: int, latency: int) -> PidL
                   cfg.friction_compensation, cfg.friction_width_rad_s, cfg.reference_filter_hz)
 
 
-# f: T, reference filter Φ (4), ω_f, then per axis:
-F_T, F_PHI, F_WF, F_AXIS = 0, 1, 5, 6
-KP, KIT, BW, AD, BD, AWG, TMAX, FJ, FB, FTC, FW = range(11)
-NFA = 11
-# i: bus offsets and modes
-I_REF, I_ANGLE, I_TAU, I_SLOT, I_AW, I_FF, I_FRIC = range(7)
-# s: init flag, then per axis: integrator, derivative, previous y, origin y₀, filter x1, x2
-S_INIT, S_AXIS = 0, 1
-SI, SD, SY, SO, SR1, SR2 = range(6)
-NSA = 6
+AXIS = Fields(kp=1, kit=1, bw=1, ad=1, bd=1, awg=1, tmax=1, J=1, b=1, coulomb=1, width=1)
+"""Per-axis parameters: K_p, K_i·T, setpoint weight, derivative filter a and K_d/(T_f + T), the
+back-calculation gain T/T_t, τ_max, and J, b, T_c, the tanh width of the feed-forward."""
+AXIS_STATE = Fields(integ=1, deriv=1, y_prev=1, origin=1, ref1=1, ref2=1)
+"""Per-axis state: integrator, derivative, previous y, origin y₀, reference filter (x1, x2)."""
+SPEC = Spec(params=Fields(T=1, phi=4, wf=1, axes=3 * AXIS.size),
+            state=Fields(init=1, axes=3 * AXIS_STATE.size),
+            ints=Fields(anti_windup=1, feedforward=1, friction=1),
+            inputs=(REFERENCE, Input("angle", 3, "estimator:angle")),
+            outputs=(Output(columns=COLUMNS, unit="", diagnostic=True), TORQUE))
+"""Parameters: T, the reference filter's Φ (4) and ω_f, then :data:`AXIS` per axis."""
+P, S, I = SPEC.P, SPEC.S, SPEC.I
+A, AS = AXIS.at, AXIS_STATE.at
+NFA, NSA = AXIS.size, AXIS_STATE.size
 
 
-def pack(law: PidLaw) -> np.ndarray:
-    """The float parameters of the compiled law."""
-    f = np.zeros(F_AXIS + 3 * NFA)
-    f[F_T] = law.T
-    f[F_PHI:F_PHI + 4] = reference_filter(law.reference_filter_hz, law.T)
-    f[F_WF] = 2.0 * math.pi * law.reference_filter_hz
+def law_params(law: PidLaw) -> dict:
+    """The float parameters of the compiled law, by field."""
+    axes = []
     for a in range(3):
-        p = F_AXIS + a * NFA
         tf = law.tf[a]
-        f[p + KP], f[p + KIT], f[p + BW] = law.kp[a], law.ki[a] * law.T, law.b_weight
-        f[p + AD], f[p + BD] = tf / (tf + law.T), law.kd[a] / (tf + law.T)
         # no integral action, no integrator: back-calculation alone would leave a bias behind
-        f[p + AWG] = law.T / law.tracking_time[a] if (law.ki[a] > 0 and
-                                                      np.isfinite(law.tracking_time[a])) else 0.0
-        f[p + TMAX], f[p + FJ], f[p + FB], f[p + FTC] = (law.tau_max[a], law.J[a], law.b[a],
-                                                         law.coulomb[a])
-        f[p + FW] = law.friction_width
-    return f
+        awg = law.T / law.tracking_time[a] if (law.ki[a] > 0 and
+                                               np.isfinite(law.tracking_time[a])) else 0.0
+        axes.append(AXIS.pack({"kp": law.kp[a], "kit": law.ki[a] * law.T, "bw": law.b_weight,
+                               "ad": tf / (tf + law.T), "bd": law.kd[a] / (tf + law.T),
+                               "awg": awg, "tmax": law.tau_max[a], "J": law.J[a], "b": law.b[a],
+                               "coulomb": law.coulomb[a], "width": law.friction_width}))
+    return {"T": law.T, "phi": reference_filter(law.reference_filter_hz, law.T),
+            "wf": 2.0 * math.pi * law.reference_filter_hz, "axes": np.concatenate(axes)}
 
 
-@nb.njit(B.STEP_SIGNATURE, cache=True)
+@nb.njit(STEP_SIGNATURE, cache=True)
 def pid_step(f, i, s, bus, k):
     """Runner step of ``pid``: three independent axes."""
-    first = s[S_INIT] == 0.0
-    phi = f[F_PHI:F_PHI + 4]
+    first = s[S.init] == 0.0
+    phi = f[P.phi:P.phi + 4]
     for a in range(3):
-        p = F_AXIS + a * NFA
-        q = S_AXIS + a * NSA
-        r = bus[i[I_REF] + a]
-        y = bus[i[I_ANGLE] + a]
+        p = P.axes + a * NFA
+        q = S.axes + a * NSA
+        r = bus[i[I.reference] + a]
+        y = bus[i[I.angle] + a]
         if first:
-            s[q + SI], s[q + SD], s[q + SY], s[q + SO] = 0.0, 0.0, y, y
-            s[q + SR1], s[q + SR2] = r, 0.0
-        rd, rdd = filter_reference(phi, f[F_WF], s, q + SR1, r)
+            s[q + AS.integ], s[q + AS.deriv], s[q + AS.y_prev], s[q + AS.origin] = 0.0, 0.0, y, y
+            s[q + AS.ref1], s[q + AS.ref2] = r, 0.0
+        rd, rdd = filter_reference(phi, f[P.wf], s, q + AS.ref1, r)
         ff = 0.0
-        if i[I_FF] == 1:
-            ff = f[p + FJ] * rdd + f[p + FB] * rd
-        ff += friction_feedforward(i[I_FRIC], f[p + FTC], f[p + FW], rd)
+        if i[I.feedforward] == 1:
+            ff = f[p + A.J] * rdd + f[p + A.b] * rd
+        ff += friction_feedforward(i[I.friction], f[p + A.coulomb], f[p + A.width], rd)
         e = wrap(r - y)
-        P = f[p + KP] * (e - (1.0 - f[p + BW]) * wrap(r - s[q + SO]))
-        D = f[p + AD] * s[q + SD] - f[p + BD] * wrap(y - s[q + SY])
-        integ = s[q + SI]
+        Pt = f[p + A.kp] * (e - (1.0 - f[p + A.bw]) * wrap(r - s[q + AS.origin]))
+        D = f[p + A.ad] * s[q + AS.deriv] - f[p + A.bd] * wrap(y - s[q + AS.y_prev])
+        integ = s[q + AS.integ]
         i_term = integ
-        v = P + integ + D + ff
-        u = clamp(v, f[p + TMAX])
-        if i[I_AW] == 1:
-            integ += f[p + KIT] * e + f[p + AWG] * (u - v)
-        elif i[I_AW] == 2:
+        v = Pt + integ + D + ff
+        u = clamp(v, f[p + A.tmax])
+        if i[I.anti_windup] == 1:
+            integ += f[p + A.kit] * e + f[p + A.awg] * (u - v)
+        elif i[I.anti_windup] == 2:
             if u == v or e * v < 0.0:
-                integ += f[p + KIT] * e
+                integ += f[p + A.kit] * e
         else:
-            integ += f[p + KIT] * e
-        s[q + SI], s[q + SD], s[q + SY] = integ, D, y
-        bus[i[I_TAU] + a] = u
-        o = i[I_SLOT]
-        bus[o + a], bus[o + 3 + a], bus[o + 6 + a] = e, P, i_term
+            integ += f[p + A.kit] * e
+        s[q + AS.integ], s[q + AS.deriv], s[q + AS.y_prev] = integ, D, y
+        bus[i[I.torque] + a] = u
+        o = i[I.out]
+        bus[o + a], bus[o + 3 + a], bus[o + 6 + a] = e, Pt, i_term
         bus[o + 9 + a], bus[o + 12 + a] = D, ff
-    s[S_INIT] = 1.0
+    s[S.init] = 1.0
 
 
 class PidReference:
@@ -274,16 +274,17 @@ def _flags(law: PidLaw) -> tuple[int, int, int]:
     return ANTI_WINDUP[law.anti_windup], int(law.feedforward), FRICTION_MODES[law.friction]
 
 
-@CONTROLLERS.register("pid", PidConfig, "discrete PID per axis (anti-windup, feed-forward)")
-def build_pid(cfg: PidConfig, ctx) -> Built:
+@CONTROLLERS.register("pid", PidConfig, SPEC, pid_step,
+                      "discrete PID per axis (anti-windup, feed-forward)")
+def build_pid(cfg: PidConfig, ctx) -> Model:
     every, _, latency = timing(cfg, ctx)
     law = pid_law(cfg, ctx.plant.params, ctx.dt, every, latency)
-    angle, _ = angle_input(cfg, ctx)
-    slot = ctx.layout.add("controller", COLUMNS)
+    source = angle_source(cfg, ctx)
     aw, ff, fric = _flags(law)
-    i = np.array([B.Q_REF, angle, B.TAU_CMD, slot.offset, aw, ff, fric], dtype=np.int64)
-    return Built("pid", pid_step, pack(law), i, np.zeros(S_AXIS + 3 * NSA), every, [slot],
-                 latency=latency)
+    return Model(params=law_params(law),
+                 ints={"anti_windup": aw, "feedforward": ff, "friction": fric},
+                 every=every, latency=latency, sources={"angle": source},
+                 ideal=IDEAL_ANGLES if source == "q" else None)
 
 
 def report(cfg: PidConfig, ctx):

@@ -1,10 +1,8 @@
-"""State estimators; a registry by name (:data:`workbench.components.registry.ESTIMATORS`).
+"""State estimators, one file each (discovered: no list here to edit).
 
-- :mod:`estimators.axis` — per-axis Kalman (filterpy design) and complementary filters;
-- :mod:`estimators.joint` — the same as runner components (``kalman``, ``complementary``) on
-  encoder + gyro sensors;
+- :mod:`estimators.kalman`, :mod:`estimators.complementary` — per-axis joint-angle filters on
+  encoder + gyro (loop components; what they share: :mod:`estimators._joint`, the filter maths
+  and its filterpy reference: :mod:`estimators.axis`);
 - :mod:`estimators.attitude` — 3D attitude filters on gyro + accelerometer (``attitude-ekf``,
   ``mahony``) for IMU recordings (``workbench replay``).
 """
-
-from estimators import joint  # noqa: F401  (registers the runner components)

@@ -254,7 +254,7 @@ def _bench_logging(ctx: Context) -> list[Result]:
     from pathlib import Path
 
     from workbench.scenario.config import scenario_from_dict
-    from workbench.sim.runner import simulate
+    from workbench.sim import simulate
 
     from workbench.scenario import shipped
 
@@ -336,7 +336,7 @@ def _bench_closed_loop(ctx: Context) -> list[Result]:
 
     from workbench.bench import baseline
     from workbench.scenario.config import load_scenario
-    from workbench.sim.runner import simulate
+    from workbench.sim import simulate
 
     from workbench.scenario import shipped
 

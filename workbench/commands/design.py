@@ -36,19 +36,23 @@ def parse_axis(text) -> list[int]:
 def analyse(scenario, axes=(0, 1, 2)) -> dict:
     """Design reports of the scenario's controller: ``{"controller", "axes": {name: …}}``; each
     axis carries its gains and :class:`~controllers.report.LoopReport` objects (``"reports"``)."""
-    import controllers
+    import importlib
+
     from controllers.common import DesignContext
-    from workbench.sim.runner import build_plant
+    from workbench.components import CONTROLLERS
+    from workbench.sim.build import build_plant
 
     cfg = scenario.config
     ctrl = cfg.controller
     if ctrl is None:
         raise WorkbenchError(f"{scenario.path or scenario.name}: no [controller] section to "
                              f"design")
-    report = controllers.REPORTS.get(ctrl.type)
+    reports = {c.name: getattr(importlib.import_module(c.module), "report", None)
+               for c in CONTROLLERS.components()}
+    report = reports.get(ctrl.type)
     if report is None:
-        raise WorkbenchError(f"controller {ctrl.type!r} has no design report (known: "
-                             f"{', '.join(controllers.REPORTS)})")
+        known = ", ".join(n for n, r in reports.items() if r is not None)
+        raise WorkbenchError(f"controller {ctrl.type!r} has no design report (known: {known})")
     plant = build_plant(cfg)
     ctx = DesignContext(plant, 1.0 / cfg.rates.plant_hz, cfg.rates.plant_hz)
     per_axis = report(ctrl, ctx)

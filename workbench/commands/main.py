@@ -62,7 +62,7 @@ def _cmd_run(args):
     from pathlib import Path
 
     from workbench.scoring.kpi import format_kpis
-    from workbench.sim.runner import simulate
+    from workbench.sim import simulate
 
     scenario = _scenario_from_args(args)
     if args.print_config:

@@ -24,7 +24,7 @@ def main(log_path, sets=(), out=None) -> int:
     from workbench.scenario.config import scenario_from_dict
     from workbench.io.log import read_log
     from workbench.io.log.runlog import package_versions
-    from workbench.sim.runner import simulate
+    from workbench.sim import simulate
 
     original = read_log(log_path)
     meta = original.metadata

@@ -1,12 +1,12 @@
 """Scenario files: the strict schema, loading, ``--set`` overrides and the resolved config.
 
 A scenario (``scenarios/*.toml``) describes a whole run. Its schema is assembled here from the
-sections each component declares next to its code (:mod:`workbench.vehicle`, the component
-registries of :mod:`workbench.registry`), plus the sections below. Everything is validated
+sections each component declares next to its code (:mod:`workbench.models.vehicle`, the
+component registries of :mod:`workbench.components.registry`), plus the sections below. Everything is validated
 strictly: an unknown key, a wrong type or an out-of-range value is one line
 ``error: scenarios/x.toml: vehicle.roll_amp_deg: …`` and exit status 2. So, at load time, are the
 checks that need the whole scenario: every update rate a whole fraction of the plant rate, at
-least one plant step, at most four sensors (:func:`validate`), and every referenced file present
+least one plant step (:func:`validate`), and every referenced file present
 (:func:`check_files`).
 """
 
@@ -22,11 +22,11 @@ import numpy as np
 from pydantic import BaseModel, Field, ValidationError, create_model, model_validator
 
 from workbench.errors import WorkbenchError
-from workbench.components.registry import CONTROLLERS, ESTIMATORS, SENSORS
-from workbench.scenario.schema import NonNegative, Positive, Section
-from workbench.sensors.faults import Fault
-from workbench.trackers.ik import Tracking
+from workbench.components.registry import CONTROLLERS, ESTIMATORS, SENSORS, TRACKERS
 from workbench.models.vehicle import StaticVehicle, VehicleConfig
+from workbench.scenario.schema import NonNegative, Positive, Section
+from workbench.scenario.timebase import whole_fraction
+from workbench.sensors.faults import Fault
 
 PerAxis = tuple[float, float, float]
 """Three values: azimuth, cross-level, elevation."""
@@ -158,9 +158,10 @@ def _component_union(registry):
 
 def scenario_model() -> type[Section]:
     """The pydantic model of a whole scenario file, for the components registered now."""
-    for reg in (SENSORS, ESTIMATORS, CONTROLLERS):
+    for reg in (SENSORS, ESTIMATORS, TRACKERS, CONTROLLERS):
         reg.names()  # import the packages that register components
-    return _scenario_model(SENSORS.version, ESTIMATORS.version, CONTROLLERS.version)
+    return _scenario_model(SENSORS.version, ESTIMATORS.version, TRACKERS.version,
+                           CONTROLLERS.version)
 
 
 @functools.cache
@@ -170,8 +171,11 @@ def _scenario_model(*_versions) -> type[Section]:
         @model_validator(mode="after")
         def _check_components(self):
             found = [(field, getattr(self, field), reg) for field, reg in
-                     (("estimator", ESTIMATORS), ("controller", CONTROLLERS))]
+                     (("estimator", ESTIMATORS), ("tracking", TRACKERS),
+                      ("controller", CONTROLLERS))]
             found += [(_dotted(["sensors", n]), v, SENSORS) for n, v in (self.sensors or {}).items()]
+            found += [(_dotted(["estimators", n]), v, ESTIMATORS)
+                      for n, v in (self.estimators or {}).items()]
             for where, value, reg in found:
                 if isinstance(value, dict):  # nothing registered yet: the name is unknown
                     try:
@@ -195,8 +199,9 @@ def _scenario_model(*_versions) -> type[Section]:
         input=(Input, Input()),
         sensors=(Optional[dict[str, _component_union(SENSORS)]], None),
         estimator=(_component_union(ESTIMATORS), None),
+        estimators=(Optional[dict[str, _component_union(ESTIMATORS)]], None),
+        tracking=(_component_union(TRACKERS), None),
         controller=(_component_union(CONTROLLERS), None),
-        tracking=(Optional[Tracking], None),
         requirements=(Requirements, Requirements()),
         compliance=(Compliance, Compliance()),
         scoring=(Scoring, Scoring()),
@@ -334,10 +339,11 @@ def _format_error(err: dict, data: dict, model) -> str:
     tag_error = err["type"] == "union_tag_invalid" or (
         err["type"] == "literal_error" and path and path[-1] == "type")
     if registry is not None and tag_error:
-        section = _get(data, path[:2] if path[0] == "sensors" else path[:1])
+        named = path[0] in ("sensors", "estimators")
+        section = _get(data, path[:2] if named else path[:1])
         name = section.get("type") if isinstance(section, dict) else None
         known = ", ".join(registry.names()) or "none registered yet"
-        key = _dotted(path[:2] if path[0] == "sensors" else path[:1])
+        key = _dotted(path[:2] if named else path[:1])
         return f"{key}.type: unknown {registry.kind} {name!r} (known: {known})"
     if err["type"] == "extra_forbidden":
         guess = _closest_key(model, data, path)
@@ -403,9 +409,9 @@ def _component_registry(path):
     """The registry whose component section ``path`` points into, if any."""
     if not path:
         return None
-    if path[0] == "sensors" and len(path) >= 2:
-        return SENSORS
-    return {"estimator": ESTIMATORS, "controller": CONTROLLERS}.get(path[0])
+    if path[0] in ("sensors", "estimators"):
+        return (SENSORS if path[0] == "sensors" else ESTIMATORS) if len(path) >= 2 else None
+    return {"estimator": ESTIMATORS, "tracking": TRACKERS, "controller": CONTROLLERS}.get(path[0])
 
 
 def _get(data, path):
@@ -428,23 +434,11 @@ def validate(data: dict, source: str = "<scenario>"):
         # a shape the schema's own validators did not expect (e.g. a table where a list belongs)
         raise ConfigError(f"{source}: not a valid scenario ({type(exc).__name__}: {exc})") from None
     _check_timing(scenario, data, source)
-    from workbench.sim.runner import MAX_SENSORS  # the loop's sensor slots (checked at build too)
-
-    if len(scenario.sensors or {}) > MAX_SENSORS:
-        raise ConfigError(f"{source}: sensors: at most {MAX_SENSORS} sensors, got "
-                          f"{len(scenario.sensors)} ({_dotted(scenario.sensors, ', ')})")
     return scenario
 
 
 MAX_STEPS = 1e10
 """The longest run a scenario may ask for, in plant steps (116 days at 1 kHz): a bound on a typo."""
-
-
-def _whole_fraction(rate_hz: float, plant_hz: float) -> bool:
-    """The test :func:`workbench.sim.runner.every_from_rate` applies when a component is built."""
-    ratio = plant_hz / rate_hz
-    n = int(round(ratio))
-    return n >= 1 and abs(ratio - n) <= 1e-9 * ratio
 
 
 def _rate_fields(scenario):
@@ -453,9 +447,11 @@ def _rate_fields(scenario):
 
     Only a section's own ``rate_hz`` is an update rate; a nested one (a fault's event rate, say)
     may mean something else and is left to its component."""
-    sections = [(("sensors", str(n)), v) for n, v in (scenario.sensors or {}).items()]
+    named = ("sensors", "estimators")
+    sections = [((group, str(n)), v) for group in named
+                for n, v in (getattr(scenario, group, None) or {}).items()]
     sections += [((name,), getattr(scenario, name, None))
-                 for name in type(scenario).model_fields if name not in ("sensors", "log")]
+                 for name in type(scenario).model_fields if name not in named + ("log",)]
     for path, section in sections:
         value = getattr(section, "rate_hz", None) if isinstance(section, BaseModel) else None
         if isinstance(value, (int, float)) and not isinstance(value, bool):
@@ -492,13 +488,13 @@ def _check_timing(scenario, data: dict, source: str) -> None:
                           f"{scenario.duration_s * plant_hz:.3g} plant steps at {plant_hz:g} Hz "
                           f"(at most {MAX_STEPS:.0e})")
     for path, rate in _rate_fields(scenario):
-        if not _whole_fraction(rate, plant_hz):
+        if not whole_fraction(rate, plant_hz):
             fail(path, rate)
     log_hz = scenario.log.rate_hz or min(plant_hz, 1000.0)
-    if not _whole_fraction(log_hz, plant_hz):
+    if not whole_fraction(log_hz, plant_hz):
         fail(("log", "rate_hz"), log_hz)
     frames_hz = min(scenario.log.frames_rate_hz, log_hz)
-    if not _whole_fraction(frames_hz, plant_hz):
+    if not whole_fraction(frames_hz, plant_hz):
         fail(("log", "frames_rate_hz"), frames_hz,
              "" if frames_hz == scenario.log.frames_rate_hz else " (capped at log.rate_hz)")
 

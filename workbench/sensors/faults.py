@@ -1,6 +1,6 @@
 """Sensor fault injection: scheduled corruptions of sensor outputs (``[[faults]]`` in a scenario).
 
-One component in the runner's fault slot, right after the sensors, applies every fault of the
+One stage right after the sensors (the component ``schedule`` of kind ``fault``) applies every fault of the
 scenario to the output slots the sensors have just written, each time the faulted sensor takes a
 sample (between samples the bus holds the faulted sample, as it holds a clean one). The sensors
 themselves stay unaware of faults, so any sensor type gets every kind of fault.
@@ -29,8 +29,7 @@ import numba as nb
 import numpy as np
 from pydantic import Field
 
-import workbench._numba_cache  # noqa: F401  (before any @njit: cross-file stale-cache safety)
-from workbench.sim import bus as B
+from workbench.components import FAULTS, STEP_SIGNATURE, Fields, Model, Spec
 from workbench.errors import WorkbenchError
 from workbench.scenario.schema import NonNegative, Positive, Section
 
@@ -54,61 +53,64 @@ class Fault(Section):
     limit: Optional[Positive] = None
     value: Optional[float] = None
 
-# f per fault: first and end plant step, magnitude (SI), limit (SI), value (SI or nan), mask (3)
-FF_START, FF_END, FF_MAG, FF_LIM, FF_VAL, FF_MASK = range(6)
-NFF = FF_MASK + 3
-# i per fault: bus offset of the output, width, sensor period in plant steps, kind
-IF_OUT, IF_WIDTH, IF_EVERY, IF_KIND = range(4)
-NIF = 4
-# s per fault: the last clean sample (3)
-NSF = 3
+RECORD = Fields(start=1, end=1, magnitude=1, limit=1, value=1, mask=3)
+"""Float parameters per fault: first and end plant step, magnitude (SI), limit (SI), value (SI or
+nan), axis mask (3)."""
+INT_RECORD = Fields(out=1, width=1, every=1, kind=1)
+"""Int parameters per fault: bus offset of the output, its width, the sensor period in plant steps,
+the kind."""
+STATE_RECORD = Fields(last=3)
+"""State per fault: the last clean sample."""
+SPEC = Spec(ints=Fields(count=1))
+"""The records follow the declared fields: ``count`` records of each layout."""
+I = SPEC.I
+FR, IR, SR = RECORD.at, INT_RECORD.at, STATE_RECORD.at
+NFF, NIF, NSF = RECORD.size, INT_RECORD.size, STATE_RECORD.size
+I0 = SPEC.wiring.size
 
 
-@nb.njit(B.STEP_SIGNATURE, cache=True)
+@nb.njit(STEP_SIGNATURE, cache=True)
 def faults_step(f, i, s, bus, k):
     """Apply the active faults to the outputs of the sensors that sampled at step ``k``."""
-    n = i[0]
+    n = i[I.count]
     for j in range(n):
-        p, q, r = 1 + j * NIF, j * NFF, j * NSF
-        every = i[p + IF_EVERY]
+        p, q, r = I0 + j * NIF, j * NFF, j * NSF
+        every = i[p + IR.every]
         if k % every != 0:
             continue  # that sensor did not sample now: the bus holds its (faulted) last sample
-        o, kind = i[p + IF_OUT], i[p + IF_KIND]
-        active = f[q + FF_START] <= k < f[q + FF_END]
-        for c in range(i[p + IF_WIDTH]):
-            if f[q + FF_MASK + c] == 0.0:
+        o, kind = i[p + IR.out], i[p + IR.kind]
+        active = f[q + FR.start] <= k < f[q + FR.end]
+        for c in range(i[p + IR.width]):
+            if f[q + FR.mask + c] == 0.0:
                 continue
             v = bus[o + c]
             if not active:
-                s[r + c] = v  # the last clean sample, held by stuck / gap
+                s[r + SR.last + c] = v  # the last clean sample, held by stuck / gap
                 continue
             if kind == DROPOUT:
                 v = 0.0
             elif kind == STUCK:
-                v = s[r + c] if math.isnan(f[q + FF_VAL]) else f[q + FF_VAL]
+                v = s[r + SR.last + c] if math.isnan(f[q + FR.value]) else f[q + FR.value]
             elif kind == GAP:
-                v = s[r + c]
+                v = s[r + SR.last + c]
             elif kind == SPIKE or kind == GLITCH:
-                v += f[q + FF_MAG]
+                v += f[q + FR.magnitude]
             elif kind == SATURATION:
-                v = min(max(v, -f[q + FF_LIM]), f[q + FF_LIM])
+                v = min(max(v, -f[q + FR.limit]), f[q + FR.limit])
             bus[o + c] = v
 
 
-def build_faults(faults: list, ctx, sensors_cfg: dict, where: str = "faults"):
-    """The fault component of a scenario (``None`` without faults)."""
-    from workbench.sim.runner import Built
-
-    if not faults:
-        return None
+@FAULTS.register("schedule", Fault, SPEC, faults_step, "scheduled sensor faults ([[faults]])")
+def build_faults(faults: list, ctx) -> Model:
+    """The fault stage of a scenario's ``[[faults]]`` list."""
     f = np.zeros(len(faults) * NFF)
-    i = np.zeros(1 + len(faults) * NIF, dtype=np.int64)
-    i[0] = len(faults)
+    i = np.zeros(len(faults) * NIF, dtype=np.int64)
+    sensors_cfg = ctx.scenario.config.sensors or {}
     for j, flt in enumerate(faults):
-        at = f"{where}[{j}]"
-        cfg = (sensors_cfg or {}).get(flt.sensor)
+        at = f"{ctx.where}[{j}]"
+        cfg = sensors_cfg.get(flt.sensor)
         if cfg is None:
-            known = ", ".join(sensors_cfg or {}) or "none"
+            known = ", ".join(sensors_cfg) or "none"
             raise WorkbenchError(f"{at}.sensor: no sensor named {flt.sensor!r} in this scenario "
                                  f"(sensors: {known})")
         if cfg.type not in _UNIT:
@@ -119,23 +121,22 @@ def build_faults(faults: list, ctx, sensors_cfg: dict, where: str = "faults"):
             raise WorkbenchError(f"{at}.magnitude: a {flt.kind} needs a magnitude [{unit}]")
         if flt.kind == "saturation" and flt.limit is None:
             raise WorkbenchError(f"{at}.limit: a saturation needs a limit [{unit}]")
-        slot = ctx.layout.get(f"sensors.{flt.sensor}")
+        slot = ctx.signal(f"sensors.{flt.sensor}", key=f"{at}.sensor").slot
         axes = list(range(3)) if flt.axes is None else flt.axes
         bad = [a for a in axes if not 0 <= a < slot.size]
         if bad:
             raise WorkbenchError(f"{at}.axes: {bad[0]} is not an output index of "
                                  f"{flt.sensor!r} (0 … {slot.size - 1})")
-        q, p = j * NFF, 1 + j * NIF
+        mask = np.zeros(3)
+        mask[axes] = 1.0
         # the window in plant steps (exact integers: no rounding of k·dt at its edges)
-        f[q + FF_START] = round(flt.start_s / ctx.dt)
-        f[q + FF_END] = round((flt.start_s + flt.duration_s) / ctx.dt)
-        f[q + FF_MAG] = (flt.magnitude or 0.0) * scale
-        f[q + FF_LIM] = (flt.limit or 0.0) * scale
-        f[q + FF_VAL] = math.nan if flt.value is None else flt.value * scale
-        for a in axes:
-            f[q + FF_MASK + a] = 1.0
+        f[j * NFF:(j + 1) * NFF] = RECORD.pack({
+            "start": round(flt.start_s / ctx.dt), "end": round((flt.start_s + flt.duration_s) / ctx.dt),
+            "magnitude": (flt.magnitude or 0.0) * scale, "limit": (flt.limit or 0.0) * scale,
+            "value": math.nan if flt.value is None else flt.value * scale, "mask": mask})
         rate = getattr(cfg, "rate_hz", None)
-        i[p + IF_OUT], i[p + IF_WIDTH] = slot.offset, slot.size
-        i[p + IF_EVERY] = 1 if rate is None else ctx.every(rate, f"sensors.{flt.sensor}.rate_hz")
-        i[p + IF_KIND] = KINDS[flt.kind]
-    return Built("faults", faults_step, f, i, np.zeros(len(faults) * NSF), 1, [])
+        i[j * NIF:(j + 1) * NIF] = INT_RECORD.pack({
+            "out": slot.offset, "width": slot.size, "kind": KINDS[flt.kind],
+            "every": ctx.every(rate, f"sensors.{flt.sensor}.rate_hz")}, dtype=np.int64)
+    return Model(params_tail=f, ints={"count": len(faults)}, ints_tail=i,
+                 state_tail=np.zeros(len(faults) * NSF))

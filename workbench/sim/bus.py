@@ -1,62 +1,54 @@
-"""The signal bus: one float64 vector that every compiled component reads and writes.
+"""The signal bus: one float64 vector that every compiled stage reads and writes.
 
-The runner's compiled loop keeps the whole state of the signal flow in one array ``bus``. The
-truth block at the front is written by the loop itself every plant step; each component (sensor,
-estimator, controller) gets named slots allocated by :class:`BusLayout` at build time, and learns
-its offsets through its integer parameter array. A log tick copies the whole bus into a record
-row, so every signal a component declares is logged without the runner knowing it.
+The loop block at the front (:data:`LOOP`) is the loop's own: the clock, the true state the loop
+writes every plant step (joint angles and rates, the applied torque, the vehicle motion, the chain
+at the true angles, and on log ticks the true boresight and pointing error) and the two command
+signals the loop carries between stages — the joint reference ``q_ref`` (driven by the tracker)
+and the torque command ``tau_cmd`` (driven by the controller, read by the plant). After it, every
+component instance gets the slots its :class:`~workbench.components.contract.Output` declarations
+ask for, named after the instance (``sensors.gyro``, ``estimator``, ``controller``), allocated by
+:class:`BusLayout` in stage order. A log tick copies the whole bus into a record row, so every
+signal a component declares is logged without the runner knowing it.
+
+Only sensors read the truth (they are what measures it): the wiring refuses an input of any other
+component on a truth signal unless that component says why (an "ideal sensor" study mode,
+labelled in the config and the log).
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-from numba import types
-
 from workbench import AXES
+from workbench.components.contract import STEP_FUNCTION, STEP_SIGNATURE, Fields  # noqa: F401
 
-STEP_SIGNATURE = types.void(types.float64[::1], types.int64[::1], types.float64[::1],
-                            types.float64[::1], types.int64)
-"""``step(f, i, s, bus, k)`` of every component: float params, int params (bus offsets …), state,
-the bus, the global plant step. Compile components eagerly with it,
-``@numba.njit(STEP_SIGNATURE, cache=True)``: the runner's loop takes them as first-class
-function values of this one type, so it is compiled once and cached on disk for every combination
-(a loop specialised per component dispatcher would recompile in every new process)."""
+LOOP = Fields(time=1, q=3, qd=3, tau=3, tau_cmd=3, vehicle_rpy=3, vehicle_omega=3,
+              vehicle_alpha=3, q_ref=3, vehicle_accel=3, boresight=3, pointing_error=1,
+              r_vehicle_dish=9, joint_axes=9)
+"""The loop block of the bus (SI units):
 
-STEP_FUNCTION = types.FunctionType(STEP_SIGNATURE)
+``time`` [s]; ``q``, ``qd`` joint angles [rad] and rates [rad/s]; ``tau`` the torque applied over
+this step after latency and saturation [N·m]; ``tau_cmd`` the controller's output [N·m];
+``vehicle_rpy`` roll, pitch, yaw [rad]; ``vehicle_omega``, ``vehicle_alpha`` body-frame angular
+velocity and acceleration; ``q_ref`` the joint reference the controller tracks [rad];
+``vehicle_accel`` linear acceleration, world frame, without gravity [m/s²]; ``boresight`` (world)
+and ``pointing_error`` [rad], computed on log ticks only (scoring); ``r_vehicle_dish`` (row-major)
+and ``joint_axes`` (z_0, z_1, z_2 in vehicle coordinates) at the true angles, once per step."""
 
-# Truth block, written by the loop (fixed offsets: compiled code uses these constants).
-TIME = 0  # t [s]
-Q = 1  # joint angles [rad] (3)
-QD = 4  # joint rates [rad/s] (3)
-TAU = 7  # torque applied to the plant over this step, after latency and saturation [N·m] (3)
-TAU_CMD = 10  # controller output [N·m] (3); stays 0 without a controller
-VEH_RPY = 13  # vehicle roll, pitch, yaw [rad] (3)
-VEH_OMEGA = 16  # vehicle angular velocity, body frame [rad/s] (3)
-VEH_ALPHA = 19  # vehicle angular acceleration, body frame [rad/s²] (3)
-Q_REF = 22  # joint reference the controller tracks [rad] (3); 0 without a controller
-VEH_ACCEL = 25  # vehicle linear acceleration, world frame, without gravity [m/s²] (3)
-BORESIGHT = 28  # dish boresight, world frame (3); computed on log ticks only (scoring)
-POINTING_ERROR = 31  # angle between boresight and line of sight [rad]; log ticks only (scoring)
-R_VD = 32  # R_vehicle_dish at the true joint angles, row-major (9): for sensors, once per step
-JOINT_AXES = 41  # the joint axes z_0, z_1, z_2 in vehicle coordinates at the true angles (9)
-TRUTH_SIZE = 50
+T = LOOP.at
+# The offsets as module constants, for the compiled code (numba freezes module globals).
+TIME, Q, QD, TAU, TAU_CMD = T.time, T.q, T.qd, T.tau, T.tau_cmd
+VEH_RPY, VEH_OMEGA, VEH_ALPHA, Q_REF, VEH_ACCEL = (T.vehicle_rpy, T.vehicle_omega,
+                                                   T.vehicle_alpha, T.q_ref, T.vehicle_accel)
+BORESIGHT, POINTING_ERROR, R_VD, JOINT_AXES = (T.boresight, T.pointing_error,
+                                               T.r_vehicle_dish, T.joint_axes)
+TRUTH_SIZE = LOOP.size
 
-TRUTH_LAYOUT = (TIME, Q, QD, TAU, TAU_CMD, VEH_RPY, VEH_OMEGA, VEH_ALPHA, Q_REF, VEH_ACCEL,
-                BORESIGHT, POINTING_ERROR, R_VD, JOINT_AXES, TRUTH_SIZE)
-
-
-def check_layout(module: str, compiled_with: tuple) -> None:
-    """Guard against stale compiled kernels after a change of the truth block.
-
-    numba bakes these offsets into the machine code it caches, and it invalidates a cache only
-    when the kernel's own file changes. So every kernel module keeps a literal copy of
-    :data:`TRUTH_LAYOUT` and calls this at import: after editing the offsets here, the copy must be
-    updated there too, which also refreshes that module's cache.
-    """
-    if tuple(compiled_with) != TRUTH_LAYOUT:
-        raise RuntimeError(f"{module}: bus truth layout {tuple(compiled_with)} differs from "
-                           f"workbench.sim.bus.TRUTH_LAYOUT {TRUTH_LAYOUT}; update it in {module}")
+COMMANDS = ("q_ref", "tau_cmd")
+"""Signals of the loop block that a stage drives (:attr:`Output.signal`)."""
+CLOCK = ("time",)
+TRUTH = tuple(n for n in LOOP.sizes if n not in COMMANDS + CLOCK)
+"""The true state: read by sensors, scored, plotted — never by the terminal's decisions."""
 
 
 @dataclass
@@ -67,6 +59,8 @@ class Slot:
     offset: int
     columns: list[str]
     unit: str = ""
+    owner: str = ""  # the stage that writes it ("" for the loop's own)
+    diagnostic: bool = False
 
     @property
     def size(self) -> int:
@@ -76,44 +70,56 @@ class Slot:
     def slice(self) -> slice:
         return slice(self.offset, self.offset + self.size)
 
+    def group(self, prefix: str) -> list[int]:
+        """Offsets of the columns ``<prefix>_*``."""
+        return [self.offset + j for j, c in enumerate(self.columns) if c.startswith(prefix + "_")]
 
-TRUTH_SLOTS = [
-    Slot("time", TIME, ["t"], "s"),
-    Slot("q", Q, list(AXES), "rad"),
-    Slot("qd", QD, list(AXES), "rad/s"),
-    Slot("tau", TAU, list(AXES), "N·m"),
-    Slot("tau_cmd", TAU_CMD, list(AXES), "N·m"),
-    Slot("vehicle_rpy", VEH_RPY, ["roll", "pitch", "yaw"], "rad"),
-    Slot("vehicle_omega", VEH_OMEGA, ["x", "y", "z"], "rad/s"),
-    Slot("vehicle_alpha", VEH_ALPHA, ["x", "y", "z"], "rad/s²"),
-    Slot("q_ref", Q_REF, list(AXES), "rad"),
-    Slot("vehicle_accel", VEH_ACCEL, ["x", "y", "z"], "m/s²"),
-    Slot("boresight", BORESIGHT, ["x", "y", "z"], ""),
-    Slot("pointing_error", POINTING_ERROR, ["error"], "rad"),
-    Slot("r_vehicle_dish", R_VD, [f"r{i}{j}" for i in range(3) for j in range(3)], ""),
-    Slot("joint_axes", JOINT_AXES, [f"z{j}_{c}" for j in range(3) for c in "xyz"], ""),
-]
+
+_COLUMNS = {"time": ["t"], "vehicle_rpy": ["roll", "pitch", "yaw"],
+            "pointing_error": ["error"],
+            "r_vehicle_dish": [f"r{i}{j}" for i in range(3) for j in range(3)],
+            "joint_axes": [f"z{j}_{c}" for j in range(3) for c in "xyz"]}
+_UNITS = {"time": "s", "q": "rad", "qd": "rad/s", "tau": "N·m", "tau_cmd": "N·m",
+          "vehicle_rpy": "rad", "vehicle_omega": "rad/s", "vehicle_alpha": "rad/s²",
+          "q_ref": "rad", "vehicle_accel": "m/s²", "pointing_error": "rad"}
+_AXIS_SLOTS = ("q", "qd", "tau", "tau_cmd", "q_ref")
+
+TRUTH_SLOTS = [Slot(name, LOOP.offsets[name],
+                    _COLUMNS.get(name, list(AXES) if name in _AXIS_SLOTS else ["x", "y", "z"]),
+                    _UNITS.get(name, ""))
+               for name in LOOP.sizes]
+"""The slots of the loop block (``time``, ``q``, …), in bus order."""
 
 
 @dataclass
 class BusLayout:
-    """Allocates bus slots to components; ``size`` is the bus length the loop allocates."""
+    """Allocates bus slots to stages; ``size`` is the bus length the loop allocates."""
 
     slots: list[Slot] = field(default_factory=lambda: list(TRUTH_SLOTS))
     size: int = TRUTH_SIZE
 
-    def add(self, name: str, columns, unit: str = "") -> Slot:
+    def add(self, name: str, columns, unit: str = "", owner: str = "",
+            diagnostic: bool = False) -> Slot:
         """Reserve ``len(columns)`` entries called ``name`` (e.g. ``"sensors.gyro"``)."""
         if any(s.name == name for s in self.slots):
             raise ValueError(f"bus slot {name!r} allocated twice")
-        slot = Slot(name, self.size, list(columns), unit)
+        slot = Slot(name, self.size, list(columns), unit, owner, diagnostic)
         self.slots.append(slot)
         self.size += slot.size
         return slot
 
     def get(self, name: str) -> Slot:
-        """The slot called ``name``."""
+        """The slot called ``name`` (``KeyError`` otherwise)."""
         for slot in self.slots:
             if slot.name == name:
                 return slot
         raise KeyError(name)
+
+    def find(self, name: str) -> Slot | None:
+        """The slot called ``name``, or ``None``."""
+        return next((s for s in self.slots if s.name == name), None)
+
+    @property
+    def component_slots(self) -> list[Slot]:
+        """The slots after the loop block (every stage's outputs)."""
+        return self.slots[len(TRUTH_SLOTS):]

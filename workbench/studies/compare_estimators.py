@@ -21,7 +21,7 @@ def compare_estimators(scenario, names, seeds=1):
     of the first seed (for the overlay plot)."""
     from workbench.io.log import read_log
     from workbench.studies.replay import replay_run_log
-    from workbench.sim.runner import simulate
+    from workbench.sim import simulate
 
     if not scenario.config.sensors:
         raise WorkbenchError(f"{scenario.path or scenario.name}: the scenario has no [sensors.*]"

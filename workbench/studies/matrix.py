@@ -3,7 +3,7 @@
 Each combination is the scenario with its ``[estimator]`` / ``[controller]`` section swapped, run
 once per seed. The runner draws every component's random stream from the seed and the
 component's *slot name* (``vehicle``, ``sensors.<name>``, ``estimator``, ``controller``; see
-:func:`workbench.sim.runner.rng_for`), never from its type, so for one seed every combination sees
+:func:`workbench.sim.build.rng_for`), never from its type, so for one seed every combination sees
 the same vehicle motion and the same sensor noise: the table compares the algorithms, not luck.
 
 Swapping a section
@@ -115,7 +115,7 @@ def run_matrix(combos, seeds: int = 1, progress=None) -> dict:
 
     Returns ``{(estimator, controller): [kpis of each seed]}``.
     """
-    from workbench.sim.runner import simulate
+    from workbench.sim import simulate
 
     out = {}
     total = len(combos) * seeds

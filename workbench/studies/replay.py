@@ -201,7 +201,8 @@ def replay_run_log(path, names, sets=(), *, recover: bool = False, log=None) -> 
     from workbench.scenario.config import scenario_from_dict, switch_component
     from workbench.scoring.kpi import estimate_kpis
     from workbench.io.log import read_log
-    from workbench.sim.runner import build_components, estimate_errors
+    from workbench.scoring.estimates import estimate_errors
+    from workbench.sim.build import build_stages
 
     log = log if log is not None else read_log(path, recover=recover)
     toml_text = log.metadata.get("scenario", {}).get("toml", "")
@@ -233,8 +234,8 @@ def replay_run_log(path, names, sets=(), *, recover: bool = False, log=None) -> 
         d = dict(data)
         d["estimator"] = switch_component(data.get("estimator"), ["estimator"], name)
         scenario = scenario_from_dict(d, data.get("name", "log"), [f"estimator.{x}" for x in sets or ()])
-        _, layout, ctx, components = build_components(scenario)
-        est = components[-3]
+        _, layout, _, stages = build_stages(scenario)
+        est = next(st for st in stages if st.name == "estimator")
         rows = np.zeros((len(t), layout.size))
         rows[:, B.TIME] = t * 1e-9
         regions = []
@@ -261,7 +262,7 @@ def replay_run_log(path, names, sets=(), *, recover: bool = False, log=None) -> 
         replay_loop(est.step, est.f, est.i, est.s, est.every, rows, ks, copy_from, copy_size, out)
         seconds = time.perf_counter() - t0
         slot = layout.get("estimator")
-        errors = estimate_errors(out, [est], layout, truth_rows=rows)
+        errors = estimate_errors(out, est.scored(), truth_rows=rows)
         figures = {k.replace("estimator_", "", 1): v for k, v in estimate_kpis(errors).items()}
         figures.update(samples=int(len(t)), seconds=seconds)
         figures["estimates"] = out[:, slot.slice]

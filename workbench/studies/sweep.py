@@ -3,7 +3,7 @@
 A *point* is a list of ``--set``-style overrides (``key.path=value``); a *run* is a point with
 one seed. Every point is validated before anything runs, so a typo fails in a second. Runs are
 grouped into tasks (:func:`make_tasks`): the runs of one task share a seed, so when they differ
-only in gains :func:`workbench.sim.runner.simulate_many` can share the vehicle motion and sensor noise
+only in gains :func:`workbench.sim.simulate_many` can share the vehicle motion and sensor noise
 between them. Tasks go through one :class:`concurrent.futures.Executor` (:class:`Pool`): a
 ``ProcessPoolExecutor`` (forkserver context) locally, ``distributed.Client(...).get_executor()`` with
 ``--scheduler`` — the same code path for both.
@@ -44,7 +44,7 @@ MAX_BATCH = 100
 """Largest default task (runs): big enough that task overhead is noise, small enough that an
 interruption loses little and the progress bar moves."""
 CONNECT_TIMEOUT_S = 5.0
-PRELOAD = ("workbench.studies.sweep", "workbench.sim.runner", "workbench.scenario.config", "workbench.scoring.kpi",
+PRELOAD = ("workbench.studies.sweep", "workbench.sim.run", "workbench.scenario.config", "workbench.scoring.kpi",
            "workbench.trackers.ik", "workbench.models.vehicle", "workbench.scoring.compliance", "workbench.sensors",
            "estimators", "controllers")
 """Modules the local forkserver imports before forking workers (a missing one is skipped)."""
@@ -243,17 +243,10 @@ def _error_text(exc: BaseException) -> str:
     return " ".join(text.split())
 
 
-def _simulate(scenarios) -> list[dict]:
-    from workbench.sim import runner
+def _simulate(scenarios) -> list:
+    from workbench.sim import simulate_many
 
-    many = getattr(runner, "simulate_many", None)
-    if many is not None:
-        out = list(many(scenarios))
-        if len(out) != len(scenarios):
-            raise RuntimeError(f"simulate_many returned {len(out)} results for "
-                               f"{len(scenarios)} scenarios")
-        return out
-    return [runner.simulate(s, None, keep=False).kpis for s in scenarios]
+    return list(simulate_many(scenarios))
 
 
 def evaluate_task(scenario_path: str, runs, dry: bool = False) -> dict:

@@ -1,10 +1,10 @@
-"""Reference generation: from the estimated vehicle attitude to joint references (``Q_REF``).
+"""``ik``: reference generation, from the estimated vehicle attitude to joint references (``q_ref``).
 
 At its rate the tracker takes the satellite's line of sight in the world frame (fixed by the site
 and the satellite), turns it into the vehicle frame with the *estimated* vehicle attitude (an
 ``ahrs`` sensor, or the installed attitude of a static base), and solves the inverse kinematics
-(:func:`workbench.models.kinematics_nb.ikine`: the cross-level axis takes over in the zenith keyhole,
-the azimuth being held). Truth is used only for scoring.
+(:func:`workbench.models.kinematics_nb.ikine`: the cross-level axis takes over in the zenith
+keyhole, the azimuth being held). Truth is used only for scoring.
 
 Acquisition: the reference starts at the stow pose (``antenna.initial_deg``) and slews towards the
 target at most ``slew_rate_deg_s`` per axis; once it has reached it (``acquired = 1``) it follows
@@ -17,107 +17,110 @@ Slot ``tracker``: ``target_<axis>`` (the IK solution now), ``rate_<axis>`` (the 
 from __future__ import annotations
 
 import math
-from typing import Optional
+from typing import Literal
 
 import numba as nb
 import numpy as np
 
-import workbench._numba_cache  # noqa: F401  (before any @njit: cross-file stale-cache safety)
 from workbench import AXES
-from workbench.sim import bus as B
+from workbench.components import STEP_SIGNATURE, TRACKERS, Fields, Input, Model, Output, Spec
 from workbench.errors import WorkbenchError
 from workbench.models.kinematics_nb import ikine, wrap
 from workbench.scenario.schema import Positive, Section
 
-COLUMNS = [f"target_{a}" for a in AXES] + [f"rate_{a}" for a in AXES] + ["acquired"]
-I_ATT, I_OUT = 0, 1  # bus offset of the attitude source (-1: installed attitude), of the slot
-F_LOS, F_KEY, F_SLEW, F_DT, F_RPY, F_STOW = 0, 3, 4, 5, 6, 9  # LOS(3) … installed rpy(3) stow(3)
-S_REF, S_INIT, S_ACQ, S_KEY, S_HOLD = 0, 3, 4, 5, 6  # reference (3), flags, keyhole, held az
-S_RPY, S_TARGET, N_S = 7, 10, 13  # scratch: attitude used, IK solution (no allocation per step)
-F_HOLD = 12  # max rate of the held azimuth in the keyhole [rad/s]
+COLUMNS = tuple(f"target_{a}" for a in AXES) + tuple(f"rate_{a}" for a in AXES) + ("acquired",)
 
 
 class Tracking(Section):
     """Closed-loop pointing: how joint references are generated."""
 
+    type: Literal["ik"] = "ik"
     attitude: str = "ahrs"  # a sensor giving the vehicle attitude, or "installed" (static base)
     rate_hz: Positive = 1000.0
     slew_rate_deg_s: Positive = 30.0
     keyhole_azimuth_rate_deg_s: Positive = 20.0  # how fast the held azimuth follows the target
 
 
-@nb.njit(B.STEP_SIGNATURE, cache=True)
+SPEC = Spec(params=Fields(los=3, keyhole=1, slew=1, dt=1, installed_rpy=3, stow=3, hold_rate=1),
+            state=Fields(ref=3, init=1, acquired=1, in_keyhole=1, hold=1, rpy=3, target=3),
+            inputs=(Input("attitude", 3, "sensors.{attitude}", optional=True,
+                          columns=("roll", "pitch", "yaw")),),
+            outputs=(Output(columns=COLUMNS, diagnostic=True), Output("ref", signal="q_ref")))
+"""Parameters: the line of sight (world), the keyhole elevation, the slew rate, the period, the
+installed attitude (static base), the stow pose, the held azimuth's rate limit. State: the
+reference, flags, the keyhole's held azimuth, and scratch for the attitude used and the IK
+solution (no allocation per step). Input ``attitude``: absent for ``"installed"``."""
+P, S, I = SPEC.P, SPEC.S, SPEC.I
+
+
+@nb.njit(STEP_SIGNATURE, cache=True)
 def tracker_step(f, i, s, bus, k):
     """IK of the line of sight under the estimated attitude; rate-limited during acquisition."""
-    rpy = s[S_RPY:S_RPY + 3]
+    rpy = s[S.rpy:S.rpy + 3]
     for c in range(3):
-        rpy[c] = bus[i[I_ATT] + c] if i[I_ATT] >= 0 else f[F_RPY + c]
-    if s[S_INIT] == 0.0:
+        rpy[c] = bus[i[I.attitude] + c] if i[I.attitude] >= 0 else f[P.installed_rpy + c]
+    if s[S.init] == 0.0:
         for c in range(3):
-            s[S_REF + c] = f[F_STOW + c]
-        s[S_INIT] = 1.0
-    target = s[S_TARGET:S_TARGET + 3]
+            s[S.ref + c] = f[P.stow + c]
+        s[S.init] = 1.0
+    target = s[S.target:S.target + 3]
     # Keyhole: at or above keyhole_elevation the azimuth is held and follows the target's azimuth
     # at most keyhole_azimuth_rate (near zenith that azimuth swings fast); cross-level and
     # elevation point the dish. The az-el branch resumes only once the held azimuth has caught
     # up with the target's (then cross-level is back at 0 and the switch is continuous), or when
     # the target is so low that the cross-level branch would near its own singularity.
-    el = ikine(f[F_LOS:F_LOS + 3], rpy, f[F_KEY], 0.0, False, target)
-    if s[S_KEY] == 0.0 and el >= f[F_KEY]:
-        s[S_KEY], s[S_HOLD] = 1.0, s[S_REF]
-    if s[S_KEY] == 1.0:
-        gap = wrap(target[0] - s[S_HOLD])  # target[0]: the target's azimuth in either branch
-        limit = f[F_HOLD] * f[F_DT]
-        if abs(gap) <= limit and el < f[F_KEY] or el < f[F_KEY] - 0.5:
-            s[S_KEY] = 0.0  # caught up (or too low): back to the az-el solution just computed
+    el = ikine(f[P.los:P.los + 3], rpy, f[P.keyhole], 0.0, False, target)
+    if s[S.in_keyhole] == 0.0 and el >= f[P.keyhole]:
+        s[S.in_keyhole], s[S.hold] = 1.0, s[S.ref]
+    if s[S.in_keyhole] == 1.0:
+        gap = wrap(target[0] - s[S.hold])  # target[0]: the target's azimuth in either branch
+        limit = f[P.hold_rate] * f[P.dt]
+        if abs(gap) <= limit and el < f[P.keyhole] or el < f[P.keyhole] - 0.5:
+            s[S.in_keyhole] = 0.0  # caught up (or too low): back to the az-el solution just computed
         else:
-            s[S_HOLD] += min(max(gap, -limit), limit)
-            ikine(f[F_LOS:F_LOS + 3], rpy, -1.0, s[S_HOLD], True, target)
-    out = i[I_OUT]
-    step = f[F_SLEW] * f[F_DT]
+            s[S.hold] += min(max(gap, -limit), limit)
+            ikine(f[P.los:P.los + 3], rpy, -1.0, s[S.hold], True, target)
+    out, ref = i[I.out], i[I.ref]
+    step = f[P.slew] * f[P.dt]
     done = True
     for c in range(3):
-        delta = wrap(target[c] - s[S_REF + c])  # continuous reference, through ±180°
+        delta = wrap(target[c] - s[S.ref + c])  # continuous reference, through ±180°
         if abs(delta) > step:
             delta = step if delta > 0 else -step
             done = False
-        s[S_REF + c] += delta
-        bus[B.Q_REF + c] = s[S_REF + c]
+        s[S.ref + c] += delta
+        bus[ref + c] = s[S.ref + c]
         bus[out + c] = target[c]
-        bus[out + 3 + c] = delta / f[F_DT]
-    if done and s[S_ACQ] == 0.0:
-        s[S_ACQ] = 1.0
-    bus[out + 6] = s[S_ACQ]
+        bus[out + 3 + c] = delta / f[P.dt]
+    if done and s[S.acquired] == 0.0:
+        s[S.acquired] = 1.0
+    bus[out + 6] = s[S.acquired]
 
 
-def build_tracker(cfg: Tracking, ctx, los: np.ndarray, installed_rpy: Optional[np.ndarray]):
-    """The tracker component (the runner's slot between estimator and controller)."""
-    from workbench.sim.runner import Built
+@TRACKERS.register("ik", Tracking, SPEC, tracker_step,
+                   "inverse kinematics of the line of sight under the vehicle attitude")
+def build_tracker(cfg: Tracking, ctx) -> Model:
+    """The tracker: slot ``tracker`` (diagnostics) and the loop signal ``q_ref``."""
+    from workbench.sim.build import line_of_sight
 
+    config = ctx.scenario.config
+    params = {}
+    sources = {}
     if cfg.attitude == "installed":
-        if installed_rpy is None:
+        if config.vehicle.profile != "static":
             raise WorkbenchError("tracking.attitude: 'installed' needs a static vehicle profile")
-        att = -1
-    else:
-        try:
-            slot = ctx.layout.get(f"sensors.{cfg.attitude}")
-        except KeyError:
-            raise WorkbenchError(f"tracking.attitude: no sensor named {cfg.attitude!r} (add "
-                                 f"[sensors.{cfg.attitude}] type = \"ahrs\", or use "
-                                 f"\"installed\" on a static base)") from None
-        if slot.columns != ["roll", "pitch", "yaw"]:
-            raise WorkbenchError(f"tracking.attitude: sensor {cfg.attitude!r} does not give the "
-                                 f"vehicle attitude (roll, pitch, yaw)")
-        att = slot.offset
-    every = ctx.every(cfg.rate_hz, "tracking.rate_hz")
-    f = np.zeros(13)
-    f[F_LOS:F_LOS + 3] = los
-    f[F_KEY] = math.radians(ctx.scenario.config.antenna.keyhole_elevation_deg)
-    f[F_SLEW], f[F_DT] = math.radians(cfg.slew_rate_deg_s), every * ctx.dt
-    if installed_rpy is not None:
-        f[F_RPY:F_RPY + 3] = installed_rpy
-    f[F_STOW:F_STOW + 3] = ctx.plant.q0
-    f[F_HOLD] = math.radians(cfg.keyhole_azimuth_rate_deg_s)
-    out = ctx.layout.add("tracker", COLUMNS)
-    i = np.array([att, out.offset], dtype=np.int64)
-    return Built("tracker", tracker_step, f, i, np.zeros(N_S), every, [out])
+        from workbench.models import vehicle as veh
+
+        # a surveyed installation: its attitude is known
+        params["installed_rpy"] = veh.build(config.vehicle, ctx.rng("vehicle")).sample(
+            np.zeros(1)).rpy[0]
+        sources["attitude"] = None
+    elif ctx.sensor_config(cfg.attitude) is None:
+        raise WorkbenchError(f"tracking.attitude: no sensor named {cfg.attitude!r} (add "
+                             f"[sensors.{cfg.attitude}] type = \"ahrs\", or use \"installed\" on a "
+                             f"static base)")
+    every = ctx.every(cfg.rate_hz)
+    params.update(los=line_of_sight(config), keyhole=math.radians(config.antenna.keyhole_elevation_deg),
+                  slew=math.radians(cfg.slew_rate_deg_s), dt=every * ctx.dt, stow=ctx.plant.q0,
+                  hold_rate=math.radians(cfg.keyhole_azimuth_rate_deg_s))
+    return Model(params=params, every=every, sources=sources)

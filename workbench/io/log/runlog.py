@@ -30,8 +30,10 @@ def package_versions() -> dict:
     return versions
 
 
-def run_metadata(scenario) -> dict:
-    """The ``scenario`` and ``run`` metadata records: enough to reproduce the run from its log."""
+def run_metadata(scenario, stages=()) -> dict:
+    """The ``scenario`` and ``run`` metadata records: enough to reproduce the run from its log;
+    and ``ideal``, when a component of the run reads the truth in an ideal-sensor study mode
+    (which one, and why)."""
     import json
     import subprocess
     from datetime import datetime, timezone
@@ -46,8 +48,12 @@ def run_metadata(scenario) -> dict:
             run["git_revision"] = rev.stdout.strip()
     except (OSError, subprocess.SubprocessError):
         pass
-    return {"scenario": {"name": scenario.name, "path": str(scenario.path or ""),
-                         "toml": scenario.resolved_toml()}, "run": run}
+    out = {"scenario": {"name": scenario.name, "path": str(scenario.path or ""),
+                        "toml": scenario.resolved_toml()}, "run": run}
+    ideal = {st.where: st.model.ideal for st in stages if st.model.ideal}
+    if ideal:
+        out["ideal"] = ideal
+    return out
 
 
 # Standard topics: (topic, {field name in the log: bus slot}); see workbench.io.log for the table.

@@ -1,0 +1,244 @@
+"""The component contract: what a sensor, fault stage, estimator, tracker or controller declares.
+
+A component is one file (``estimators/kalman.py``, ``workbench/sensors/gyro.py`` …). It declares,
+in this order:
+
+1. its configuration section, a :class:`~workbench.scenario.schema.Section` with a ``type`` literal;
+2. a :class:`Spec`: its float parameters, integer parameters and state as named :class:`Fields`
+   with sizes, the signals it reads (:class:`Input`, by name and width), what it writes
+   (:class:`Output`: its own bus slot, or a signal of the loop such as the torque command) and
+   what of its outputs is scored against the truth (:class:`Scored`). Offsets, sizes and bus
+   columns are generated from it: ``P, S, I = SPEC.P, SPEC.S, SPEC.I`` are named tuples of
+   offsets that the compiled step reads as constants (``f[P.dt]``, ``bus[i[I.gyro] + a]``);
+3. its compiled ``step(f, i, s, bus, k)`` (:data:`STEP_SIGNATURE`: float parameters, int
+   parameters, state, the signal bus, the global plant step);
+4. its ``build(cfg, ctx) -> Model``: design-time work in Python (python-control designs, unit
+   conversions, random draws of the run), returning the parameters by field name.
+
+The runner (:mod:`workbench.sim.build`) does the rest: it packs the parameters, wires every input
+to the signal it names (one error message for a missing or mis-sized one; a warning for an output
+nothing reads), creates the state with :meth:`Component.init` (MuJoCo's model/data split: building
+the parameters and creating the state are separate steps) and hands the step to the compiled loop.
+
+The smallest complete component is in ``docs/components.md``.
+"""
+
+from __future__ import annotations
+
+import string
+from collections import namedtuple
+from dataclasses import dataclass, field
+from typing import Any, Callable, Mapping, Optional
+
+import numpy as np
+from numba import types
+
+import workbench._numba_cache  # noqa: F401  (the one cache mechanism, before any component's @njit)
+
+STEP_SIGNATURE = types.void(types.float64[::1], types.int64[::1], types.float64[::1],
+                            types.float64[::1], types.int64)
+"""``step(f, i, s, bus, k)`` of every component: float parameters, int parameters (input and output
+offsets first, see :class:`Spec`), state, the signal bus, the global plant step. Compile it eagerly,
+``@numba.njit(STEP_SIGNATURE, cache=True)``: the loop calls every stage through this one type, so
+it is compiled once and cached for every combination of components."""
+
+STEP_FUNCTION = types.FunctionType(STEP_SIGNATURE)
+
+KINDS = ("sensor", "fault", "estimator", "tracker", "controller")
+"""Component kinds, in the order their stages run within a plant step."""
+
+
+class Fields:
+    """Named fields of a flat array, each with a size; the offsets are generated.
+
+    >>> F = Fields(dh=18, gain=3, dt=1)
+    >>> F.at.gain, F.at.dt, F.size
+    (18, 21, 22)
+
+    ``at`` is a named tuple of the offsets: module-level in a component file (``P = SPEC.P``), the
+    compiled step reads it as constants. An array may run on past :attr:`size` (a variable-length
+    tail: per-fault records, per-axis blocks whose size depends on the design, noise rows).
+    """
+
+    def __init__(self, **sizes: int):
+        offsets, at = {}, 0
+        for name, n in sizes.items():
+            if not isinstance(n, (int, np.integer)) or isinstance(n, bool) or n < 0:
+                raise TypeError(f"field {name!r}: size must be a whole number >= 0, got {n!r}")
+            offsets[name] = at
+            at += int(n)
+        self.sizes = {k: int(v) for k, v in sizes.items()}
+        self.offsets = offsets
+        self.size = at
+        self.at = namedtuple("At", list(sizes))(*offsets.values())
+
+    def __repr__(self) -> str:
+        return "Fields(" + ", ".join(f"{k}={v}" for k, v in self.sizes.items()) + ")"
+
+    def slice(self, name: str) -> slice:
+        """Where field ``name`` lies."""
+        o = self.offsets[name]
+        return slice(o, o + self.sizes[name])
+
+    def pack(self, values: Mapping[str, Any] | None = None, *, tail=None, extra: int = 0,
+             dtype=float, where: str = "") -> np.ndarray:
+        """A new array: the declared fields set from ``values`` by name (scalars or anything of the
+        field's size), zeros elsewhere, then ``tail`` and ``extra`` zeros past :attr:`size`."""
+        tail = np.zeros(0, dtype) if tail is None else np.asarray(tail, dtype).ravel()
+        out = np.zeros(self.size + tail.size + extra, dtype)
+        for name, value in (values or {}).items():
+            if name not in self.offsets:
+                raise KeyError(f"{where or 'pack'}: no field {name!r} (declared: "
+                               f"{', '.join(self.sizes) or 'none'})")
+            v = np.asarray(value, dtype).ravel()
+            if v.size != self.sizes[name]:
+                raise ValueError(f"{where or 'pack'}: field {name!r} has {self.sizes[name]} "
+                                 f"values, got {v.size}")
+            out[self.slice(name)] = v
+        out[self.size:self.size + tail.size] = tail
+        return out
+
+    def unpack(self, array) -> dict[str, np.ndarray]:
+        """Named views of ``array`` (Python side: references, tests, reading a state)."""
+        return {name: array[self.slice(name)] for name in self.sizes}
+
+
+@dataclass(frozen=True)
+class Input:
+    """A signal a component reads: ``width`` consecutive bus entries, whose offset the runner
+    writes to ``i[I.<name>]`` (``-1`` for an absent optional input).
+
+    ``source`` names the signal, and may name config keys in braces, filled from the section:
+    ``"sensors.{encoder}"`` (the sensor that the ``encoder`` key names), ``"estimator:angle"``
+    (the columns ``angle_*`` of the estimator's slot), ``"q_ref"`` (a signal of the loop block).
+    ``build`` may choose another source (:attr:`Model.sources`). ``columns``: the column names the
+    signal must have (e.g. ``("roll", "pitch", "yaw")``).
+    """
+
+    name: str
+    width: int
+    source: str
+    optional: bool = False
+    columns: Optional[tuple[str, ...]] = None
+
+    def keys(self) -> list[str]:
+        """The config keys ``source`` refers to."""
+        return [f for _, f, _, _ in string.Formatter().parse(self.source) if f]
+
+
+@dataclass(frozen=True)
+class Output:
+    """What a component writes: its own bus slot (``columns``, the slot named after the component
+    in the scenario: ``sensors.gyro``, ``estimator``, ``controller``) or, with ``signal``, a signal
+    of the loop block it drives (``"q_ref"``, ``"tau_cmd"``). Its offset is ``i[I.<name>]``.
+
+    ``diagnostic``: written for the log only (a controller's internal terms), so nothing reading it
+    is no reason for a warning.
+    """
+
+    name: str = "out"
+    columns: tuple[str, ...] = ()
+    unit: str = ""
+    signal: Optional[str] = None
+    diagnostic: bool = False
+
+
+@dataclass(frozen=True)
+class Scored:
+    """Output columns ``<prefix>_*`` that estimate the truth signal ``truth`` (``"q"``, ``"qd"``):
+    the runner logs and summarises ``estimate − truth`` (the component never sees the truth);
+    ``angle``: the error is wrapped once into (−π, π]."""
+
+    prefix: str
+    truth: str
+    angle: bool = False
+    output: str = "out"
+
+
+class Spec:
+    """The declared layout of a component (see the module docs).
+
+    ``P``, ``S``: offsets of the float parameters and of the state. ``I``: offsets in the int
+    parameters — the inputs first, then the outputs, then the declared ``ints``. ``noise_width``:
+    floats per sensor sample of pre-drawn noise that the runner reserves at the end of the state
+    for one chunk (filled by :attr:`Model.prepare`).
+    """
+
+    def __init__(self, *, params: Fields | None = None, state: Fields | None = None,
+                 ints: Fields | None = None, inputs=(), outputs=(), scored=(),
+                 noise_width: int = 0, reads_truth: bool = False):
+        self.params = params or Fields()
+        self.state = state or Fields()
+        self.ints = ints or Fields()
+        self.inputs = tuple(inputs)
+        self.outputs = tuple(outputs)
+        self.scored = tuple(scored)
+        self.noise_width = int(noise_width)
+        self.reads_truth = reads_truth
+        names = [x.name for x in self.inputs] + [o.name for o in self.outputs] + list(
+            self.ints.sizes)
+        dup = sorted({n for n in names if names.count(n) > 1})
+        if dup:
+            raise ValueError(f"Spec: {dup[0]!r} names more than one input / output / int")
+        wired = {n: 1 for n in names[:len(self.inputs) + len(self.outputs)]}
+        self.wiring = Fields(**wired, **self.ints.sizes)
+        self.P, self.S, self.I = self.params.at, self.state.at, self.wiring.at
+        for s in self.scored:
+            if s.output not in {o.name for o in self.outputs if o.signal is None}:
+                raise ValueError(f"Spec: scored {s.prefix!r} refers to no own output {s.output!r}")
+
+    def output(self, name: str) -> Output:
+        return next(o for o in self.outputs if o.name == name)
+
+
+@dataclass
+class Model:
+    """What ``build`` returns: the component's immutable parameters (MuJoCo's ``mjModel``).
+
+    ``params`` / ``ints``: values of the declared fields by name; ``params_tail`` / ``ints_tail``:
+    a variable-length part after them. ``state`` / ``state_tail``: the initial state (what
+    :meth:`Component.init` creates). ``every``: plant steps per update; ``latency``: plant steps
+    from this component's command to the plant (controllers). ``sources``: the signal chosen for an
+    input at build time (``None``: absent). ``prepare(state, k0, n, like)``: Python work once per
+    chunk of ``n`` plant steps from ``k0``, never per step — a sensor drawing that chunk's noise
+    from its own random stream into the rows the runner reserved (``like``: the same sensor's state
+    in another run of a batch, to copy instead of drawing again). ``ideal``: why this component
+    reads the truth, if it does (an "ideal sensor" study mode; labelled in the log). ``scored``:
+    the prefixes of :attr:`Spec.scored` this configuration scores (default all; e.g. an LQG whose
+    states come from another estimator has no estimates of its own).
+    """
+
+    params: Mapping[str, Any] = field(default_factory=dict)
+    ints: Mapping[str, Any] = field(default_factory=dict)
+    state: Mapping[str, Any] = field(default_factory=dict)
+    params_tail: Any = None
+    ints_tail: Any = None
+    state_tail: Any = None
+    every: int = 1
+    latency: int = 0
+    sources: Mapping[str, Optional[str]] = field(default_factory=dict)
+    prepare: Optional[Callable] = None
+    ideal: Optional[str] = None
+    scored: Optional[tuple[str, ...]] = None
+
+
+@dataclass(frozen=True)
+class Component:
+    """A registered component type: ``kind`` (one of :data:`KINDS`), its ``name`` in scenario
+    files, config section, :class:`Spec`, compiled step and ``build(cfg, ctx) -> Model``."""
+
+    kind: str
+    name: str
+    config: type
+    spec: Spec
+    step: Callable
+    build: Callable[..., Model]
+    summary: str = ""
+    module: str = ""
+
+    def init(self, model: Model, noise_rows: int = 0) -> np.ndarray:
+        """A new state for ``model``: the declared fields from ``model.state``, then its tail and
+        ``noise_rows`` rows of :attr:`Spec.noise_width` for pre-drawn noise."""
+        return self.spec.state.pack(model.state, tail=model.state_tail,
+                                    extra=self.spec.noise_width * noise_rows,
+                                    where=f"{self.name} state")

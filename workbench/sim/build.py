@@ -1,0 +1,399 @@
+"""From a validated scenario to the stages of the loop: the plant, the bus layout, every component
+built, wired and given its state.
+
+Stages run in this order within a plant step: the sensors (``[sensors.<name>]``, in the file's
+order), the fault stage (``[[faults]]``), the estimators (``[estimator]``, then
+``[estimators.<name>]``), the tracker (``[tracking]``) and the controller (``[controller]``).
+Every stage's output slots are allocated first, in that order, so the bus layout depends on the
+scenario alone (a log's bus is rebuilt exactly); then each component is built and its declared
+inputs are wired by name (:func:`resolve`: one message for a missing or mis-sized signal).
+"""
+
+from __future__ import annotations
+
+import math
+import string
+import warnings
+import zlib
+from dataclasses import dataclass, field, replace
+from typing import Optional
+
+import numpy as np
+
+from workbench.components.contract import Component, Input, Model
+from workbench.components.registry import REGISTRIES
+from workbench.errors import WorkbenchError
+from workbench.scenario import timebase
+from workbench.sim import bus as B
+
+CHUNK_SECONDS = 10.0
+"""Simulated seconds per chunk of a streamed run (the log is written chunk by chunk)."""
+
+
+class UnusedSignalWarning(UserWarning):
+    """A component's output that no stage reads and nothing scores (it is still logged)."""
+
+
+def rng_for(seed: int, component: str) -> np.random.Generator:
+    """The random stream of one component: independent of which other components exist."""
+    key = zlib.crc32(component.encode())
+    return np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(key,)))
+
+
+@dataclass
+class Plant:
+    """The built antenna: packed axis parameters and everything kinematic."""
+
+    params: np.ndarray  # (3, N_PARAMS), see workbench.models.plant.siso
+    law: int
+    dh: object
+    dh_array: np.ndarray  # packed for the compiled kinematics (workbench.models.kinematics_nb.pack_dh)
+    boresight: np.ndarray
+    coupling: bool
+    q0: np.ndarray
+
+
+def build_plant(cfg) -> Plant:
+    """Antenna section → plant parameters (SISO inertias derived from the mechanism)."""
+    from workbench.models.kinematics import DHParams
+    from workbench.models.kinematics_nb import pack_dh
+    from workbench.models.plant.mechanism import paper_tab1, siso_inertias
+    from workbench.models.plant.siso import pack_params
+
+    a = cfg.antenna
+    J = np.asarray(a.inertia_kg_m2) if a.inertia_kg_m2 is not None else \
+        siso_inertias(paper_tab1())
+    params, law = pack_params(J, a.damping_nms, a.coulomb_nm, T_static=a.static_friction_nm,
+                              width=a.friction_width_rad_s,
+                              tau_max=np.inf if a.torque_limit_nm is None else a.torque_limit_nm,
+                              law=a.friction)
+    _check_step(params[0], law, 1.0 / cfg.rates.plant_hz, cfg.rates.plant_hz)
+    dh = DHParams.paper(d1=a.d1_m)
+    bs = np.asarray(a.boresight, dtype=float)
+    return Plant(params[0], law, dh, pack_dh(dh), bs / np.linalg.norm(bs),
+                 a.base_coupling, np.radians(a.initial_deg))
+
+
+def _check_step(params, law, dt, plant_hz) -> None:
+    """Warn (before the run) when the plant step exceeds RK4's stability bound on an axis."""
+    from workbench import AXES
+    from workbench.errors import StabilityWarning
+    from workbench.models.plant.friction import LAWS
+    from workbench.models.plant.siso import stable_step, stiffness
+
+    bound = stable_step(params, law)
+    worst = int(np.argmin(bound))
+    if dt > bound[worst]:
+        lam = stiffness(params, law)[worst]
+        name = {code: n for n, code in LAWS.items()}[law]
+        warnings.warn(StabilityWarning(
+            f"rates.plant_hz = {plant_hz:g}: the step {dt:g} s exceeds the RK4 stability bound "
+            f"{bound[worst]:.3g} s of the {AXES[worst]} axis (stiffness (b + friction slope)/J = "
+            f"{lam:.4g} 1/s with antenna.friction = {name!r}); use plant_hz >= "
+            f"{math.ceil(1.0 / bound[worst]):d} or a wider friction_width_rad_s"), stacklevel=3)
+
+
+def line_of_sight(cfg) -> np.ndarray:
+    """Unit vector from the site to the satellite, world (ENU) frame."""
+    from workbench.models import kinematics as kin
+
+    return kin.line_of_sight_world(np.radians(cfg.site.latitude_deg),
+                                   np.radians(cfg.site.longitude_deg), cfg.site.altitude_m,
+                                   np.radians(cfg.satellite.longitude_deg))
+
+
+# --------------------------------------------------------------------------------------------
+# Signals
+
+@dataclass(frozen=True)
+class Signal:
+    """A resolved input: ``width`` bus entries from ``offset`` (columns ``columns`` of ``slot``)."""
+
+    slot: B.Slot
+    offset: int
+    columns: tuple[str, ...]
+
+    @property
+    def width(self) -> int:
+        return len(self.columns)
+
+
+def resolve(layout: B.BusLayout, source: str, width: Optional[int], where: str,
+            columns=None) -> Signal:
+    """The signal ``source`` names: ``"<slot>"`` (all of it) or ``"<slot>:<prefix>"`` (its columns
+    ``<prefix>_*``). ``where`` is the config key that asked for it (``estimator.gyro``); a missing
+    signal, a wrong width or wrong columns is one :class:`WorkbenchError` naming it."""
+    name, _, prefix = source.partition(":")
+    slot = layout.find(name)
+    sensor = name[len("sensors."):] if name.startswith("sensors.") else None
+    if slot is None:
+        if sensor is not None:
+            raise WorkbenchError(f"{where}: no sensor named {sensor!r} in this scenario (add "
+                                 f"[sensors.{sensor}])")
+        known = ", ".join(s.name for s in layout.component_slots) or "none"
+        raise WorkbenchError(f"{where}: no signal {name!r} in this scenario (component signals: "
+                             f"{known})")
+    what = f"sensor {sensor!r}" if sensor is not None else f"{name!r}"
+    if prefix:
+        cols = slot.group(prefix)
+        if not cols:
+            raise WorkbenchError(f"{where}: {what} has no {prefix}_* values (it gives "
+                                 f"{', '.join(slot.columns)})")
+        if cols != list(range(cols[0], cols[0] + len(cols))):
+            raise WorkbenchError(f"{where}: the {prefix}_* values of {what} are not contiguous")
+        names = tuple(slot.columns[c - slot.offset] for c in cols)
+        offset = cols[0]
+    else:
+        names, offset = tuple(slot.columns), slot.offset
+    if width is not None and len(names) != width:
+        raise WorkbenchError(f"{where}: {what} gives {len(names)} values, expected {width}")
+    if columns is not None and tuple(names) != tuple(columns):
+        raise WorkbenchError(f"{where}: {what} does not give {', '.join(columns)} (it gives "
+                             f"{', '.join(names)})")
+    return Signal(slot, offset, names)
+
+
+# --------------------------------------------------------------------------------------------
+# Building
+
+@dataclass
+class BuildContext:
+    """What a component's ``build(cfg, ctx)`` may use: the scenario, the time base, the plant,
+    its own random stream and the signals of the scenario (by name)."""
+
+    scenario: object
+    dt: float
+    plant_hz: float
+    layout: B.BusLayout
+    seed: int
+    base_dir: object
+    plant: Plant
+    name: str = ""  # the instance being built: "sensors.<name>", "estimator", "controller" …
+    where: str = ""  # its config path, for messages: "sensors.<name>", "tracking" …
+    reads: set = field(default_factory=set)  # slot names read through signal()
+
+    def rng(self, component: str | None = None) -> np.random.Generator:
+        """A component's own random stream (default: this one's)."""
+        return rng_for(self.seed, component or self.name)
+
+    def every(self, rate_hz: float | None, what: str = "rate_hz") -> int:
+        """Plant steps per update at ``rate_hz`` (``None``: every step); ``what`` is the key,
+        relative to this component's section unless it has a dot."""
+        if rate_hz is None:
+            return 1
+        return timebase.every(rate_hz, self.plant_hz, self._key(what))
+
+    def steps(self, seconds: float, period_s: float | None = None, what: str = "latency_s",
+              unit: str | None = None) -> int:
+        """``seconds`` as a whole number of periods (default: plant steps)."""
+        period = self.dt if period_s is None else period_s
+        unit = unit or ("plant steps" if period_s is None else "sensor samples")
+        return timebase.whole_periods(seconds, period, self._key(what), unit)
+
+    def signal(self, source: str, width: Optional[int] = None, key: str = "",
+               columns=None) -> Signal:
+        """The signal ``source`` (see :func:`resolve`); ``key`` names the config key asking."""
+        sig = resolve(self.layout, source, width, self._key(key) if key else self.where, columns)
+        self.reads.add(sig.slot.name)
+        return sig
+
+    def has(self, source: str) -> bool:
+        """Whether the scenario has the signal ``source`` (a slot name, or ``slot:prefix``)."""
+        name, _, prefix = source.partition(":")
+        slot = self.layout.find(name)
+        return slot is not None and (not prefix or bool(slot.group(prefix)))
+
+    def sensor_config(self, name: str):
+        """The config section of the sensor ``name`` (``None`` if there is none)."""
+        return (self.scenario.config.sensors or {}).get(name)
+
+    def _key(self, what: str) -> str:
+        return what if "." in what or not self.where else f"{self.where}.{what}"
+
+
+@dataclass
+class Stage:
+    """One component instance in the loop: what it is, its model, and the arrays the loop gets
+    (``f``, ``i``: parameters, never changed by the run; ``s``: its state)."""
+
+    name: str
+    where: str
+    component: Component
+    model: Model
+    f: np.ndarray
+    i: np.ndarray
+    s: np.ndarray
+    slots: list
+    inputs: dict
+
+    @property
+    def every(self) -> int:
+        return self.model.every
+
+    @property
+    def step(self):
+        return self.component.step
+
+    @property
+    def kind(self) -> str:
+        return self.component.kind
+
+    def prepare(self, k0: int, n: int, like: "Stage | None" = None) -> None:
+        """The component's per-chunk work (sensor noise) for ``n`` plant steps from ``k0``."""
+        if self.model.prepare is not None:
+            self.model.prepare(self.s, k0, n, None if like is None else like.s)
+
+    def scored(self) -> list[tuple[str, list, list, list]]:
+        """``(name, estimate columns, truth columns, angle flags)`` of its declared estimates,
+        e.g. ``("estimator.angle", [80, 81, 82], [1, 2, 3], [1, 1, 1])``."""
+        out = []
+        own = {o.name: s for o, s in zip(self._own_outputs(), self.slots)}
+        for sc in self.component.spec.scored:
+            if self.model.scored is not None and sc.prefix not in self.model.scored:
+                continue
+            slot = own[sc.output]
+            est = slot.group(sc.prefix)
+            truth = B.LOOP.offsets[sc.truth]
+            out.append((f"{slot.name}.{sc.prefix}", est, list(range(truth, truth + len(est))),
+                        [int(sc.angle)] * len(est)))
+        return out
+
+    def _own_outputs(self):
+        return [o for o in self.component.spec.outputs if o.signal is None]
+
+
+@dataclass
+class Instance:
+    """A component section of the scenario: its kind, name on the bus, config path, section."""
+
+    kind: str
+    name: str
+    where: str
+    section: object
+
+
+def instances(cfg) -> list[Instance]:
+    """The component sections of a scenario, in stage order."""
+    out = [Instance("sensor", f"sensors.{n}", f"sensors.{n}", s)
+           for n, s in (cfg.sensors or {}).items()]
+    if cfg.faults:
+        out.append(Instance("fault", "faults", "faults", cfg.faults))
+    if cfg.estimator is not None:
+        out.append(Instance("estimator", "estimator", "estimator", cfg.estimator))
+    for n, s in (getattr(cfg, "estimators", None) or {}).items():
+        out.append(Instance("estimator", f"estimators.{n}", f"estimators.{n}", s))
+    if cfg.tracking is not None:
+        out.append(Instance("tracker", "tracker", "tracking", cfg.tracking))
+    if cfg.controller is not None:
+        out.append(Instance("controller", "controller", "controller", cfg.controller))
+    return out
+
+
+def component_of(inst: Instance) -> Component:
+    """The registered component type of a section (the fault stage: ``schedule``)."""
+    name = "schedule" if inst.kind == "fault" else inst.section.type
+    return REGISTRIES[inst.kind].get(name)
+
+
+def _source(inp: Input, cfg, model: Model) -> Optional[str]:
+    """The signal an input reads: chosen at build time, else its declared source with the config
+    keys filled in (``None`` when a key it names is unset)."""
+    if inp.name in model.sources:
+        return model.sources[inp.name]
+    values = {}
+    for key in inp.keys():
+        value = getattr(cfg, key, None)
+        if value is None:
+            return None
+        values[key] = value
+    return string.Formatter().vformat(inp.source, (), values)
+
+
+def _wire(stage_name, where, comp: Component, cfg, model: Model, ctx: BuildContext,
+          outputs: dict, drivers: dict) -> tuple[dict, dict]:
+    """The int parameters of the inputs and outputs (offsets), and the resolved inputs."""
+    values, resolved = {}, {}
+    for inp in comp.spec.inputs:
+        src = _source(inp, cfg, model)
+        key = inp.keys()[0] if inp.keys() else inp.name
+        if src is None:
+            if not inp.optional:
+                raise WorkbenchError(f"{where}.{key}: required (a signal of {inp.width} values)")
+            values[inp.name] = -1
+            continue
+        sig = ctx.signal(src, inp.width, key, inp.columns)
+        if sig.slot.name in B.TRUTH and comp.kind not in ("sensor",) and not model.ideal:
+            raise WorkbenchError(f"{where}.{key}: {comp.kind} {comp.name!r} reads the truth "
+                                 f"({sig.slot.name}); only sensors do, or an ideal-sensor mode "
+                                 f"that says so")
+        values[inp.name] = sig.offset
+        resolved[inp.name] = sig
+    for out in comp.spec.outputs:
+        if out.signal is not None:
+            values[out.name] = B.LOOP.offsets[out.signal]
+        else:
+            values[out.name] = outputs[out.name].offset
+    return values, resolved
+
+
+def build_stages(scenario, chunk_steps: int | None = None):
+    """Plant, bus layout, build context and the stages, in running order.
+
+    ``chunk_steps``: the longest chunk the run will prepare at once (sizes the noise rows of the
+    sensors' states; default :data:`CHUNK_SECONDS`).
+    """
+    cfg = scenario.config
+    plant = build_plant(cfg)
+    layout = B.BusLayout()
+    ctx = BuildContext(scenario, 1.0 / cfg.rates.plant_hz, cfg.rates.plant_hz, layout, cfg.seed,
+                       scenario.base_dir, plant)
+    chunk = chunk_steps or int(CHUNK_SECONDS * cfg.rates.plant_hz)
+    found = [(inst, component_of(inst)) for inst in instances(cfg)]
+    own = []  # every stage's output slots first, in stage order: the layout is the scenario's
+    for inst, comp in found:
+        slots = {}
+        for out in comp.spec.outputs:
+            if out.signal is None:
+                name = inst.name if out.name == "out" else f"{inst.name}.{out.name}"
+                slots[out.name] = layout.add(name, out.columns, out.unit, inst.name,
+                                             out.diagnostic)
+        own.append(slots)
+    drivers: dict[str, str] = {}
+    stages = []
+    for (inst, comp), slots in zip(found, own):
+        for out in comp.spec.outputs:
+            if out.signal is not None:
+                if out.signal not in B.COMMANDS:
+                    raise WorkbenchError(f"{inst.where}: {comp.name!r} cannot drive "
+                                         f"{out.signal!r} (loop signals: {', '.join(B.COMMANDS)})")
+                if out.signal in drivers:
+                    raise WorkbenchError(f"{inst.where}: {out.signal} is driven by "
+                                         f"{drivers[out.signal]} already")
+                drivers[out.signal] = inst.where
+        c = replace(ctx, name=inst.name, where=inst.where, reads=ctx.reads)
+        model = comp.build(inst.section, c)
+        if not isinstance(model, Model):
+            raise TypeError(f"{comp.module}: build of {comp.name!r} returned "
+                            f"{type(model).__name__}, not a Model")
+        wired, resolved = _wire(inst.name, inst.where, comp, inst.section, model, c, slots,
+                                drivers)
+        spec = comp.spec
+        i = spec.wiring.pack({**wired, **model.ints}, tail=model.ints_tail, dtype=np.int64,
+                             where=f"{comp.name} ints")
+        f = spec.params.pack(model.params, tail=model.params_tail, where=f"{comp.name} params")
+        rows = -(-chunk // model.every) + 1 if spec.noise_width else 0
+        s = comp.init(model, rows)
+        stages.append(Stage(inst.name, inst.where, comp, model, f, i, s, list(slots.values()),
+                            resolved))
+    _warn_unused(stages, ctx.reads)
+    return plant, layout, ctx, stages
+
+
+def _warn_unused(stages, reads) -> None:
+    for st in stages:
+        scored = {s[0].rsplit(".", 1)[0] for s in st.scored()}
+        for slot in st.slots:
+            if not slot.diagnostic and slot.name not in reads and slot.name not in scored:
+                warnings.warn(UnusedSignalWarning(
+                    f"{st.where}: nothing in the loop reads {slot.name!r} (it is logged)"),
+                    stacklevel=3)

@@ -1,0 +1,190 @@
+"""The compiled loop: plant steps, the stages in order, the record.
+
+Time base: an integer step counter at the plant rate; a stage runs when ``k % every == 0`` (its
+rate is a whole fraction of the plant rate) and its outputs are held on the bus until its next
+update (zero-order hold). The command on ``tau_cmd`` reaches the plant ``latency`` steps later.
+
+Per step ``k`` (time ``t_k = k·dt``, state ``x_k``) the loop
+
+1. writes the loop block of the bus (:mod:`workbench.sim.bus`): ``x_k``, the vehicle motion at
+   ``t_k`` and the chain at the true angles,
+2. runs the due stages in their order — sensors, fault stages, estimators, trackers, controllers
+   (each a compiled ``step(f, i, s, bus, k)`` called through :mod:`workbench.sim.dispatch`),
+3. applies the delayed, saturated torque (plus the scenario's open-loop input) for one RK4 step,
+4. on log ticks scores the true pointing and the declared estimates, and copies the bus into the
+   record — so row ``j`` is the whole signal state at ``t_k``.
+
+No Python runs per step, and the loop's type does not depend on the components: it is compiled
+once and cached (the stages arrive as integer tables).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba as nb
+import numpy as np
+
+import workbench._numba_cache  # noqa: F401  (before any @njit: the one cache mechanism)
+from workbench.models.kinematics_nb import chain_frames, rpy_rotation, wrap
+from workbench.models.plant.siso import net_torque, step_axis
+from workbench.sim import bus as B
+from workbench.sim.dispatch import floats, ints, step_at
+
+
+@nb.njit(cache=True, inline="always")
+def _score_pointing(bus, R, pointing):
+    """True boresight (world) and its angle to the line of sight, into the loop block.
+
+    ``R`` is ``R_vehicle_dish`` (9-tuple) at the step's joint angles."""
+    Rv = rpy_rotation(bus[B.VEH_RPY], bus[B.VEH_RPY + 1], bus[B.VEH_RPY + 2])
+    b0 = R[0] * pointing[3] + R[1] * pointing[4] + R[2] * pointing[5]
+    b1 = R[3] * pointing[3] + R[4] * pointing[4] + R[5] * pointing[5]
+    b2 = R[6] * pointing[3] + R[7] * pointing[4] + R[8] * pointing[5]
+    w0 = Rv[0] * b0 + Rv[1] * b1 + Rv[2] * b2
+    w1 = Rv[3] * b0 + Rv[4] * b1 + Rv[5] * b2
+    w2 = Rv[6] * b0 + Rv[7] * b1 + Rv[8] * b2
+    bus[B.BORESIGHT], bus[B.BORESIGHT + 1], bus[B.BORESIGHT + 2] = w0, w1, w2
+    l0, l1, l2 = pointing[0], pointing[1], pointing[2]
+    c0, c1, c2 = w1 * l2 - w2 * l1, w2 * l0 - w0 * l2, w0 * l1 - w1 * l0
+    bus[B.POINTING_ERROR] = math.atan2(math.sqrt(c0 * c0 + c1 * c1 + c2 * c2),
+                                       w0 * l0 + w1 * l1 + w2 * l2)
+
+
+@nb.njit(cache=True, inline="always")
+def chain_truth(dh, q0, q1, q2, out):
+    """``R_vehicle_dish`` and the joint axes at the true angles into the loop block ``out`` (the
+    bus, or a truth row), at :data:`~workbench.sim.bus.R_VD` and
+    :data:`~workbench.sim.bus.JOINT_AXES`; returned too, as tuples."""
+    R, z0, z1, z2 = chain_frames(dh, 0, q0, q1, q2)
+    for c in range(9):
+        out[B.R_VD + c] = R[c]
+    for c in range(3):
+        out[B.JOINT_AXES + c] = z0[c]
+        out[B.JOINT_AXES + 3 + c] = z1[c]
+        out[B.JOINT_AXES + 6 + c] = z2[c]
+    return R, z0, z1, z2
+
+
+@nb.njit(cache=True)
+def fill_chain_truth(dh, rows):
+    """:func:`chain_truth` for every truth row (offline driving of sensors)."""
+    for r in range(rows.shape[0]):
+        chain_truth(dh, rows[r, B.Q], rows[r, B.Q + 1], rows[r, B.Q + 2], rows[r])
+
+
+@nb.njit(cache=True, inline="always")
+def due(k0, every):
+    """The first step ``k ≥ k0`` with ``k % every == 0``."""
+    return (k0 + every - 1) // every * every
+
+
+_F1, _F2, _I1, _I2 = (nb.types.float64[::1], nb.types.float64[:, ::1], nb.types.int64[::1],
+                      nb.types.int64[:, ::1])
+_I64 = nb.types.int64
+_CHUNK_SIGNATURE = _I64(_I64, _I64, nb.types.float64, _I64, _F2, _F1, nb.types.boolean, _F1, _F2,
+                        _I2, _I2, _I1, _F2, _I64, _F1, _I64, _F2, _F1, _F1, _I1, _I1, _I1, _I1,
+                        _F2, _I1)
+
+
+@nb.njit(_CHUNK_SIGNATURE, cache=True)
+def run_chunk(k0, n, dt, law, pp, x, coupling, dh, exo, steps, views, every, ring, latency, bus,
+              rec_every, rec, pointing, rate_limit, status, est_cols, truth_cols, angle, sums,
+              rec_cols):
+    """Advance ``n`` plant steps from global step ``k0``; returns the number of record rows.
+
+    Plant: ``law``, ``pp`` (packed axis parameters, :mod:`workbench.models.plant.siso`), ``x =
+    [q(3), qd(3)]`` (updated in place), ``coupling`` (base motion along the joint axes), ``dh``
+    (packed DH table). ``exo[i] = [vehicle rpy(3), omega(3), alpha(3), open-loop torque(3), linear
+    accel(3), mean alpha over the step(3)]`` at step ``k0 + i``.
+
+    Stages: ``steps`` / ``views`` (:mod:`workbench.sim.dispatch`) and ``every`` (plant steps per
+    update), in running order. ``ring`` is the delay line of ``tau_cmd`` (``latency`` steps).
+
+    Divergence: when a step leaves an axis with a non-finite state or a rate beyond
+    ``rate_limit[axis]``, the loop stops after recording that step (if it is a log tick) and sets
+    ``status = [k, axis]`` (``status[0] = -1`` otherwise).
+
+    Scoring on log ticks: the true boresight and pointing error (``pointing = [line of sight
+    (world, 3), boresight (dish frame, 3)]``), and for the declared estimates ``sums[j] += (e, e²,
+    —, 1)``, ``sums[j, 2] = max |e|`` with ``e = bus[est_cols[j]] − bus[truth_cols[j]]`` (wrapped
+    when ``angle[j] == 1``) — the estimate KPIs without keeping per-sample errors.
+
+    ``rec_cols``: the bus entries copied into a record row (``rec`` has that many columns); empty:
+    the whole bus. A run that is neither logged nor kept records only what its KPIs read.
+    """
+    nring = ring.shape[0]
+    m = steps.shape[0]
+    row = 0
+    # The next step each stage is due at: one comparison per stage and step, where a modulo
+    # would cost an integer division (tens of cycles) per stage and step.
+    nxt = np.empty(m, dtype=np.int64)
+    for j in range(m):
+        nxt[j] = due(k0, every[j])
+    nr = due(k0, rec_every)
+    slot = k0 % nring  # the ring entry written at step k; the one read is `latency` behind
+    for i in range(n):
+        k = k0 + i
+        bus[B.TIME] = k * dt
+        for a in range(3):
+            bus[B.Q + a] = x[a]
+            bus[B.QD + a] = x[3 + a]
+            bus[B.VEH_RPY + a] = exo[i, a]
+            bus[B.VEH_OMEGA + a] = exo[i, 3 + a]
+            bus[B.VEH_ALPHA + a] = exo[i, 6 + a]
+            bus[B.VEH_ACCEL + a] = exo[i, 12 + a]
+        # The chain at the step's true angles, once for everyone: the sensors read it from the
+        # loop block, the coupling and the scoring use it here.
+        R, z0, z1, z2 = chain_truth(dh, x[0], x[1], x[2], bus)
+        for j in range(m):
+            if k == nxt[j]:
+                step = step_at(steps, j)
+                step(floats(views, j, 0), ints(views, j), floats(views, j, 2), bus, k)
+                nxt[j] += every[j]
+        for a in range(3):
+            ring[slot, a] = bus[B.TAU_CMD + a]
+        delayed = slot - latency
+        if delayed < 0:
+            delayed += nring
+        slot += 1
+        if slot == nring:
+            slot = 0
+        scoring = k == nr
+        if scoring:  # score before the step changes x (the record row is the state at t_k)
+            nr += rec_every
+            _score_pointing(bus, R, pointing)
+        for a in range(3):
+            J = pp[a, 0]
+            alpha = 0.0
+            if coupling:  # the base's angular acceleration about the joint axis
+                z = z0 if a == 0 else (z1 if a == 1 else z2)
+                alpha = z[0] * exo[i, 15] + z[1] * exo[i, 16] + z[2] * exo[i, 17]
+            cmd = ring[delayed, a] if k >= latency else 0.0
+            u_raw = cmd + exo[i, 9 + a]
+            tmax = pp[a, 5]
+            bus[B.TAU + a] = min(max(u_raw, -tmax), tmax)
+            u = net_torque(u_raw, tmax, J, alpha)
+            x[a], x[3 + a] = step_axis(law, x[a], x[3 + a], u, J, pp[a, 1], pp[a, 2], pp[a, 3],
+                                       pp[a, 4], dt)
+        if scoring:
+            if rec_cols.size == 0:
+                for c in range(bus.shape[0]):
+                    rec[row, c] = bus[c]
+            else:
+                for c in range(rec_cols.size):
+                    rec[row, c] = bus[rec_cols[c]]
+            row += 1
+            for c in range(est_cols.size):
+                e = bus[est_cols[c]] - bus[truth_cols[c]]
+                if angle[c] == 1 and not -math.pi < e <= math.pi:
+                    e = wrap(e)
+                sums[c, 0] += e
+                sums[c, 1] += e * e
+                if not abs(e) <= sums[c, 2]:  # a NaN error makes the max NaN too
+                    sums[c, 2] = abs(e)
+                sums[c, 3] += 1.0
+        for a in range(3):  # NaN fails both comparisons
+            if not (abs(x[3 + a]) <= rate_limit[a] and abs(x[a]) < math.inf):
+                status[0], status[1] = k, a
+                return row
+    return row

@@ -1,0 +1,290 @@
+"""Running a scenario: build once, then drive the compiled loop chunk by chunk.
+
+No Python runs per step: vehicle motion and open-loop inputs are sampled in bulk per chunk, the
+stages' per-chunk work (sensor noise) is done before it, and the loop (:mod:`workbench.sim.loop`)
+advances the chunk. Chunks (a few seconds of simulated time) let the log stream to disk.
+
+:func:`simulate` runs one scenario; :func:`simulate_many` runs several that share a disturbance and
+noise realisation side by side (the batch kernel of sweeps), each bit for bit as if alone.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from pathlib import Path
+
+import numpy as np
+
+from workbench.errors import Diverged, Terminated
+from workbench.scenario.timebase import every
+from workbench.sim import bus as B
+from workbench.sim.build import CHUNK_SECONDS, build_stages, line_of_sight, rng_for
+from workbench.sim.result import Result, make_result
+
+BATCH_CHUNK_SECONDS = 60.0
+"""Chunk length of :func:`simulate_many` (no logs to stream: fewer, longer chunks; the record
+buffer is shared)."""
+
+_SHARED_SECTIONS = ("seed", "duration_s", "rates", "vehicle", "sensors", "site", "input")
+"""What fixes a run's disturbance and noise realisation (see :func:`simulate_many`)."""
+
+
+def simulate(scenario, log_path=None, *, keep: bool = True, overwrite: bool = False) -> Result:
+    """Run a scenario; optionally stream it to an MCAP log at ``log_path``.
+
+    Parameters
+    ----------
+    scenario : workbench.scenario.Scenario
+        From :func:`workbench.load_scenario`.
+    log_path : str or Path, optional
+        Where to write the MCAP log (nothing is written without it).
+    keep : bool
+        Keep the whole-run arrays in the result (``False``: KPIs only, constant memory).
+    overwrite : bool
+        Replace an existing log file.
+    """
+    return _run_batch([scenario], [log_path], keep=keep, overwrite=overwrite)[0]
+
+
+def simulate_many(scenarios) -> list:
+    """The KPIs of several scenarios (no logs), in order: the batch kernel of sweeps.
+
+    Each entry is the run's KPI dict, or the :class:`~workbench.errors.Diverged` exception of a
+    run that diverged (the others go on).
+
+    Scenarios that differ only in what the signal flow does with its inputs — controller,
+    estimator, tracking, antenna (plant) parameters — but share the seed, duration, rates,
+    vehicle, sensors, site and open-loop input see the same disturbance and noise realisation: it is
+    sampled once per chunk and shared, and the points advance chunk by chunk side by side. Each
+    result equals :func:`simulate` of that scenario alone, bit for bit.
+    """
+    groups: dict[str, list[int]] = {}
+    for n, sc in enumerate(scenarios):
+        groups.setdefault(_shared_key(sc), []).append(n)
+    out: list = [None] * len(scenarios)
+    for members in groups.values():
+        results = _run_batch([scenarios[n] for n in members], [None] * len(members), keep=False,
+                             chunk_seconds=BATCH_CHUNK_SECONDS)
+        for n, r in zip(members, results):
+            out[n] = r if isinstance(r, Diverged) else r.kpis
+    return out
+
+
+def _shared_key(scenario) -> str:
+    data = scenario.resolved()
+    return json.dumps({k: data.get(k) for k in _SHARED_SECTIONS}, sort_keys=True, default=str) \
+        + str(scenario.base_dir)
+
+
+def _run_batch(scenarios, log_paths, *, keep: bool, overwrite: bool = False,
+               chunk_seconds: float = CHUNK_SECONDS) -> list:
+    """Run scenarios sharing one disturbance and noise realisation (:func:`simulate_many`), chunk by
+    chunk side by side: the first run samples the vehicle and draws the sensor noise, the others
+    copy it."""
+    from workbench.models import vehicle as veh
+    from workbench.models.inputs import open_loop_torque, read_torque_table
+
+    wall0 = time.perf_counter()
+    lead = scenarios[0]
+    cfg = lead.config
+    plant_hz = cfg.rates.plant_hz
+    dt = 1.0 / plant_hz
+    steps = int(round(cfg.duration_s * plant_hz))
+    motion = veh.build(cfg.vehicle, rng_for(cfg.seed, "vehicle"), base_dir=lead.base_dir)
+    table = read_torque_table(Path(lead.base_dir) / cfg.input.file) \
+        if cfg.input.kind == "recorded" else None
+    runs: list[_Run] = []
+    failure = None
+    try:
+        for sc, log in zip(scenarios, log_paths):
+            runs.append(_Run(sc, motion, log, keep=keep, overwrite=overwrite,
+                             record=runs[0].rec if runs else None, chunk_seconds=chunk_seconds))
+        chunk = runs[0].chunk
+        for k0 in range(0, steps, chunk):
+            n = min(chunk, steps - k0)
+            t = (k0 + np.arange(n + 1)) * dt  # one more sample: the end of the last step
+            vs = motion.sample(t)
+            exo = np.empty((n, 18))
+            exo[:, 0:3], exo[:, 3:6], exo[:, 6:9] = vs.rpy[:n], vs.omega_body[:n], vs.alpha_body[:n]
+            exo[:, 9:12] = open_loop_torque(cfg.input, t[:n], cfg.duration_s, table)
+            exo[:, 12:15] = vs.accel_world[:n]
+            # The plant holds the base acceleration over a step: its mean over the step,
+            # (ω(t_k+1) − ω(t_k))/dt, keeps the coupling second-order accurate (α(t_k) would lag
+            # half a step and bias the axis drift by O(dt)).
+            exo[:, 15:18] = np.diff(vs.omega_body, axis=0) / dt
+            for run in runs:  # the first run draws the noise (even once it has stopped)
+                run.prepare(k0, n, runs[0] if run is not runs[0] else None)
+            for run in runs:
+                if run.failure is None:
+                    try:
+                        run.advance(k0, n, dt, exo)
+                    except Diverged as exc:
+                        if len(runs) == 1:
+                            raise
+                        run.failure = exc  # a batch goes on without it
+        results = [run.failure or run.finish(time.perf_counter() - wall0) for run in runs]
+    except BaseException as exc:
+        failure = exc
+        raise
+    finally:
+        for run in runs:
+            run.close(failure or run.failure)
+    return results
+
+
+class _Run:
+    """One run's state between chunks: its stages, plant state, record and KPI inputs."""
+
+    def __init__(self, scenario, motion, log_path, *, keep: bool, overwrite: bool,
+                 record: np.ndarray | None = None, chunk_seconds: float = CHUNK_SECONDS):
+        """``record``: a record buffer to share with the other runs of a batch (each run
+        consumes its rows within :meth:`advance`, before the next run writes them)."""
+        from workbench.models import kinematics as kin
+        from workbench.scoring.compliance import MuteLogic
+        from workbench.scoring.estimates import scored_groups
+        from workbench.sim.dispatch import step_table
+
+        cfg = scenario.config
+        self.cfg, self.keep, self.log_path = cfg, keep, log_path
+        plant_hz = cfg.rates.plant_hz
+        log_hz = cfg.log.rate_hz or min(plant_hz, 1000.0)
+        self.rec_every = rec_every = every(log_hz, plant_hz, "log.rate_hz")
+        self.frames_every = max(1, every(min(cfg.log.frames_rate_hz, log_hz), plant_hz,
+                                         "log.frames_rate_hz") // rec_every)
+        self.chunk = max(rec_every, int(chunk_seconds * plant_hz) // rec_every * rec_every)
+        plant, layout, ctx, stages = build_stages(scenario, self.chunk)
+        self.plant, self.layout, self.stages = plant, layout, stages
+        self.latency = max((st.model.latency for st in stages
+                            if any(o.signal == "tau_cmd" for o in st.component.spec.outputs)),
+                           default=0)
+        self.los = los = line_of_sight(cfg)
+        self.pointing = np.concatenate([los, plant.boresight])
+        q0 = plant.q0
+        if cfg.antenna.start_on_target:
+            q0 = kin.ikine(los, motion.sample(np.zeros(1)).rpy[0], plant.dh,
+                           keyhole_elevation=np.radians(cfg.antenna.keyhole_elevation_deg))
+        self.x = np.concatenate([q0, np.zeros(3)])
+        self.bus = np.zeros(layout.size)
+        self.ring = np.zeros((self.latency + 1, 3))
+        self.steps = step_table([st.step for st in stages])
+        self.every = np.array([st.every for st in stages], dtype=np.int64)
+        # Neither logged nor kept: a narrow record of what the KPIs read (time, torque, pointing
+        # error) — a whole bus row per step would be ~20 times the memory traffic.
+        full = keep or log_path is not None
+        self.rec_cols = np.zeros(0, dtype=np.int64) if full else \
+            np.array([B.TIME, B.TAU, B.TAU + 1, B.TAU + 2, B.POINTING_ERROR], dtype=np.int64)
+        self.col = {c: c for c in (B.TIME, B.TAU, B.POINTING_ERROR)} if full else \
+            {B.TIME: 0, B.TAU: 1, B.POINTING_ERROR: 4}
+        shape = (self.chunk // rec_every + 1, layout.size if full else self.rec_cols.size)
+        self.rec = record if record is not None and record.shape == shape else np.empty(shape)
+        self.recorder = None
+        if log_path is not None:
+            from workbench.io.log import Recorder
+            from workbench.io.log.runlog import run_metadata
+
+            self.recorder = Recorder(log_path, run_metadata(scenario, stages), overwrite=overwrite)
+            self.recorder.write_static_geometry(plant.dh)
+        self.parts, self.errors, self.taus, self.times, self.txs = [], [], [], [], []
+        self.scored = scored_groups(stages)
+        # estimate columns, truth columns, angle flags: all groups end to end, for the loop
+        self.scored_arrays = tuple(np.array([c for g in self.scored for c in g[k]], dtype=np.int64)
+                                   for k in (1, 2, 3))
+        self.est_sums = np.zeros((self.scored_arrays[0].size, 4))
+        self.mute = MuteLogic(**cfg.compliance.model_dump())
+        self.rate_limit = np.full(3, np.radians(cfg.antenna.max_rate_deg_s))
+        self.status = np.full(2, -1, dtype=np.int64)
+        self.t_done = 0.0
+        self.failure: Diverged | None = None
+
+    def prepare(self, k0: int, n: int, like=None) -> None:
+        """The stages' per-chunk preparation (sensor noise) for ``n`` steps from ``k0``;
+        ``like``: a run of the same realisation that has just prepared this chunk (its sensors'
+        noise is copied, not drawn again)."""
+        others = {st.name: st for st in like.stages} if like is not None else {}
+        for st in self.stages:
+            other = others.get(st.name) if st.kind == "sensor" else None
+            st.prepare(k0, n, other)
+
+    def advance(self, k0: int, n: int, dt: float, exo: np.ndarray) -> None:
+        """Run ``n`` plant steps from ``k0`` (after :meth:`prepare`)."""
+        from workbench.sim.dispatch import view_table
+        from workbench.sim.loop import run_chunk
+
+        plant = self.plant
+        views = view_table([(st.f, st.i, st.s) for st in self.stages])
+        status = self.status
+        status[0] = -1
+        rows = run_chunk(k0, n, dt, plant.law, plant.params, self.x, plant.coupling,
+                         plant.dh_array, exo, self.steps, views, self.every, self.ring,
+                         self.latency, self.bus, self.rec_every, self.rec, self.pointing,
+                         self.rate_limit, status, *self.scored_arrays, self.est_sums,
+                         self.rec_cols)
+        self.t_done = (k0 + n) * dt  # simulated so far (the log follows once this part is written)
+        # A view of the reused record buffer: only what is kept past this chunk is copied.
+        rows_ = self.rec[:rows].copy() if self.keep else self.rec[:rows]
+        c = self.col
+        part = {"bus": rows_, "pointing_error": rows_[:, c[B.POINTING_ERROR]]}
+        if self.recorder is not None or self.keep:  # full rows: per-sample errors, boresight
+            from workbench.scoring.estimates import estimate_errors
+
+            part["boresight"] = rows_[:, B.BORESIGHT:B.BORESIGHT + 3]
+            part["estimate_errors"] = estimate_errors(rows_, self.scored)
+        part["tx"] = self.mute.update(rows_[:, c[B.TIME]], np.degrees(part["pointing_error"]))
+        self.errors.append(part["pointing_error"].copy())
+        self.taus.append(rows_[:, c[B.TAU]:c[B.TAU] + 3].copy())
+        self.times.append(rows_[:, c[B.TIME]].copy())
+        self.txs.append(part["tx"])
+        if self.recorder is not None:
+            from workbench.io.log.runlog import write_part
+
+            write_part(self.recorder, part, self.layout, plant, self.frames_every, self.los)
+        if self.keep:
+            self.parts.append(part)
+        if status[0] >= 0:
+            from workbench import AXES
+
+            a, t = int(status[1]), float(status[0] * dt)
+            why = ("a non-finite state" if not np.all(np.isfinite(self.x[[a, 3 + a]])) else
+                   f"|rate| {np.degrees(abs(self.x[3 + a])):.4g} deg/s > antenna.max_rate_deg_s "
+                   f"= {np.degrees(self.rate_limit[a]):g}")
+            self.t_done = t
+            raise Diverged(t, AXES[a], why, str(self.log_path) if self.log_path else None)
+
+    def finish(self, wall: float) -> Result:
+        from workbench.scoring.kpi import estimate_kpis_from_sums, run_kpis
+
+        cfg = self.cfg
+        kpis = {}
+        if self.errors:
+            kpis = run_kpis(np.concatenate(self.times), np.concatenate(self.errors),
+                            np.concatenate(self.taus), self.plant.params[:, 5],
+                            None,
+                            tx=np.concatenate(self.txs), acquisition_deg=cfg.scoring.acquisition_deg,
+                            hold_s=cfg.scoring.acquisition_hold_s)
+        if self.scored and self.est_sums[0, 3] > 0:
+            kpis.update(estimate_kpis_from_sums(self.scored, self.est_sums))
+        if self.recorder is not None:
+            self.recorder.set_kpis(kpis)
+            self.recorder.set_status("complete")
+        return make_result(self.parts, self.layout, kpis,
+                           str(self.log_path) if self.log_path else None, wall, self.keep,
+                           self.los, self.plant.dh, self.stages)
+
+    def close(self, failure: BaseException | None = None) -> None:
+        """Finalise the log; after a ``failure`` it is marked incomplete, with why and when."""
+        if self.recorder is not None:
+            if failure is not None:
+                from workbench.io.log.recorder import STATUS_INCOMPLETE
+
+                if isinstance(failure, Diverged):
+                    reason = str(failure)
+                else:
+                    what = {KeyboardInterrupt: "interrupted (SIGINT)",
+                            Terminated: "terminated (SIGTERM)"}.get(type(failure),
+                                                                   f"{type(failure).__name__}: "
+                                                                   f"{failure}")
+                    reason = f"{what} at t={self.t_done:g} s"
+                self.recorder.set_status(STATUS_INCOMPLETE, reason)
+                self.recorder.set_metadata("stop", {"t_s": repr(float(self.t_done)), "reason": reason})
+            self.recorder.close()
