@@ -25,7 +25,9 @@ from workbench.sim import bus as B
 from workbench.scenario.config import ConfigError, scenario_from_dict
 from workbench.models.plant.friction import law_code
 from workbench.models.plant.siso import step_axis
-from workbench.sim.runner import build_components, simulate
+from controllers import cascade
+from workbench.sim import simulate
+from workbench.sim.build import build_stages
 
 ANTENNA = {"inertia_kg_m2": [0.9, 0.45, 0.25], "damping_nms": [0.05, 0.04, 0.03],
            "coulomb_nm": [0.0, 0.0, 0.0], "torque_limit_nm": [12.0, 8.0, 6.0]}
@@ -44,8 +46,8 @@ def build(controller, sensors=None, estimator=None, antenna=None, plant_hz=1000.
     if estimator:
         data["estimator"] = estimator
     scenario = scenario_from_dict(data)
-    _, layout, ctx, comps = build_components(scenario)
-    return comps[-1], scenario.config.controller, layout, ctx
+    _, layout, ctx, stages = build_stages(scenario)
+    return stages[-1], scenario.config.controller, layout, ctx
 
 
 def run(ctrl, bus, k):
@@ -409,7 +411,7 @@ def test_compiled_cascade_equals_its_python_reference(extra, with_base):
     estimator = {k: v for k, v in estimator.items() if v is not None}
     ctrl, cfg, layout, ctx = build({"type": "cascade", **extra}, sensors=sensors,
                                    estimator=estimator)
-    ff = ["none", "vehicle", "reference"][ctrl.i[5]]
+    ff = ["none", "vehicle", "reference"][ctrl.i[cascade.I.feedforward]]
     assert ff == ("reference" if extra.get("feedforward") == "reference" else
                   "vehicle" if with_base else "none")
     law = cascade_law(cfg, ctx.plant.params, ctx.dt, ctrl.every, ctrl.latency, ff)
@@ -431,7 +433,7 @@ def test_compiled_cascade_equals_its_python_reference(extra, with_base):
         bus[est.offset:est.offset + 3] = y
         bus[est.offset + 3:est.offset + 6] = rate  # angles from the estimator ("auto")
         u = run(ctrl, bus, j)
-        if ctrl.i[2] >= 0:
+        if ctrl.i[cascade.I.rate] >= 0:
             u_ref, terms = ref.step(r, y, rate=rate, base=w_base if with_base else None)
         else:
             u_ref, terms = ref.step(r, y, gyro=w_dish, base=w_base if with_base else None)

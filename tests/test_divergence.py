@@ -15,9 +15,9 @@ from workbench.scenario.config import scenario_from_dict
 from workbench.errors import Diverged, StabilityWarning
 from workbench.io.log import read_log
 from workbench.models.plant.siso import RK4_REAL_STABILITY, pack_params, stable_step, stiffness
-from workbench.components.registry import CONTROLLERS
-from workbench.sim.runner import Built, simulate, simulate_many
+from workbench.components import CONTROLLERS, STEP_SIGNATURE, Fields, Model, Output, Spec
 from workbench.scenario.schema import Section
+from workbench.sim import simulate, simulate_many
 
 
 class NanTorqueConfig(Section):
@@ -25,14 +25,19 @@ class NanTorqueConfig(Section):
     after_s: float = 0.5
 
 
-@nb.njit(B.STEP_SIGNATURE, cache=True)
+NAN = Spec(params=Fields(after=1), outputs=(Output("torque", signal="tau_cmd"),))
+NP, NI = NAN.P, NAN.I
+
+
+@nb.njit(STEP_SIGNATURE, cache=True)
 def _nan_step(f, i, s, bus, k):
-    bus[B.TAU_CMD + 1] = math.nan if bus[B.TIME] >= f[0] else 0.1
+    bus[i[NI.torque] + 1] = math.nan if bus[B.TIME] >= f[NP.after] else 0.1
 
 
-@CONTROLLERS.register("test-nan", NanTorqueConfig)
-def _build_nan(cfg, ctx):
-    return Built("nan", _nan_step, np.array([cfg.after_s]), np.zeros(1, np.int64), np.zeros(1))
+@pytest.fixture(autouse=True)
+def _components(register):
+    register(CONTROLLERS, "test-nan", NanTorqueConfig, NAN, _nan_step,
+             lambda cfg, ctx: Model(params={"after": cfg.after_s}))
 
 
 def unstable(**antenna):

@@ -9,7 +9,7 @@ import pytest
 
 from workbench.scenario.config import load_scenario, scenario_from_dict
 from workbench.errors import WorkbenchError
-from workbench.sim.runner import simulate
+from workbench.sim import simulate
 
 ROOT = Path(__file__).resolve().parents[1]
 

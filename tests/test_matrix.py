@@ -13,9 +13,9 @@ from workbench.commands import compare as logcompare
 from workbench.studies import matrix
 from workbench.scenario.config import read_toml
 from workbench.errors import WorkbenchError
-from workbench.components.registry import CONTROLLERS
-from workbench.sim.runner import Built, simulate
+from workbench.components import CONTROLLERS, STEP_SIGNATURE, Fields, Model, Output, Spec
 from workbench.scenario.schema import Section
+from workbench.sim import simulate
 
 ROOT = Path(__file__).resolve().parents[1]
 BENCH = ROOT / "scenarios" / "estimator_bench.toml"
@@ -29,24 +29,31 @@ class DitherConfig(Section):
     amplitude_nm: float = 0.3
 
 
-@nb.njit(B.STEP_SIGNATURE, cache=True)
+DITHER = Spec(params=Fields(amplitude=1), state=Fields(k0=1), noise_width=3,
+              outputs=(Output("torque", signal="tau_cmd"),))
+DP, DS, DI = DITHER.P, DITHER.S, DITHER.I
+
+
+@nb.njit(STEP_SIGNATURE, cache=True)
 def _dither_step(f, i, s, bus, k):
-    j = 1 + 3 * (k - int(s[0]))
+    j = 1 + 3 * (k - int(s[DS.k0]))
     for a in range(3):
-        bus[B.TAU_CMD + a] = f[0] * s[j + a]
+        bus[i[DI.torque] + a] = f[DP.amplitude] * s[j + a]
 
 
-@CONTROLLERS.register("test-dither", DitherConfig)
 def _build_dither(cfg, ctx):
-    rng = ctx.rng(ctx.name)
-    built = Built("dither", _dither_step, np.array([cfg.amplitude_nm]), np.zeros(1, np.int64),
-                  np.zeros(1), 1, [])
+    rng = ctx.rng()
 
-    def prepare(k0, n):
-        built.s = np.concatenate([[float(k0)], rng.standard_normal(3 * n)])
+    def prepare(s, k0, n, like=None):  # this chunk's draws into the rows the runner reserved
+        s[DS.k0] = k0
+        s[1:1 + 3 * n] = rng.standard_normal(3 * n)
 
-    built.prepare = prepare
-    return built
+    return Model(params={"amplitude": cfg.amplitude_nm}, prepare=prepare)
+
+
+@pytest.fixture(scope="module", autouse=True)
+def _components(register_module):
+    register_module(CONTROLLERS, "test-dither", DitherConfig, DITHER, _dither_step, _build_dither)
 
 
 def runs(estimators, controllers, sets=SHORT, **extra):

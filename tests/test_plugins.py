@@ -9,24 +9,24 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 
 PLUGIN = '''
-import numpy as np
 from typing import Literal
-from workbench.components.registry import CONTROLLERS
-from workbench.sim.runner import Built
-from workbench.scenario.schema import Section
-from workbench.sim import bus as B
 import numba as nb
+from workbench.components import CONTROLLERS, STEP_SIGNATURE, Model, Output, Spec
+from workbench.scenario.schema import Section
 
 class Cfg(Section):
     type: Literal["ext-hold"] = "ext-hold"
 
-@nb.njit(B.STEP_SIGNATURE, cache=False)
-def _step(f, i, s, bus, k):
-    bus[B.TAU_CMD] = 0.0
+SPEC = Spec(outputs=(Output("torque", signal="tau_cmd"),))
+I = SPEC.I
 
-@CONTROLLERS.register("ext-hold", Cfg, "third-party test controller")
+@nb.njit(STEP_SIGNATURE, cache=False)
+def _step(f, i, s, bus, k):
+    bus[i[I.torque]] = 0.0
+
+@CONTROLLERS.register("ext-hold", Cfg, SPEC, _step, "third-party test controller")
 def build(cfg, ctx):
-    return Built("ext-hold", _step)
+    return Model()
 '''
 
 

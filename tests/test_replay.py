@@ -13,7 +13,7 @@ from workbench.scenario.config import scenario_from_dict
 from workbench.errors import WorkbenchError
 from workbench.io.log import read_log
 from workbench.studies.replay import load_imu, replay_run_log
-from workbench.sim.runner import simulate
+from workbench.sim import simulate
 
 SENSORS = {"gyro": {"type": "gyro", "mount": "dish", "rate_hz": 500, "arw_deg_per_sqrt_h": 0.1,
                     "bias_deg_per_h": [30, -20, 10], "bias_instability_deg_per_h": 5},

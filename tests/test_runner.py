@@ -4,13 +4,15 @@ import numba as nb
 import numpy as np
 import pytest
 
-from workbench.sim import bus as B
-from workbench.scenario.config import load_scenario, scenario_from_dict
-from workbench.models.plant import simulate_siso
-from workbench.components.registry import CONTROLLERS, SENSORS
-from workbench.sim.runner import Built, simulate
-from workbench.scenario.schema import Section
 from typing import Literal
+
+from workbench.components import (CONTROLLERS, SENSORS, STEP_SIGNATURE, Fields, Model, Output,
+                                  Spec)
+from workbench.models.plant import simulate_siso
+from workbench.scenario.config import load_scenario, scenario_from_dict
+from workbench.scenario.schema import Section
+from workbench.sim import bus as B
+from workbench.sim import simulate
 
 ROOT = __import__("pathlib").Path(__file__).resolve().parents[1]
 
@@ -21,18 +23,19 @@ class HoldConfig(Section):
     rate_hz: float = 100.0
 
 
-@nb.njit(B.STEP_SIGNATURE, cache=True)
+HOLD = Spec(state=Fields(count=1), outputs=(Output(columns=("azimuth", "step")),))
+HI, HS = HOLD.I, HOLD.S
+
+
+@nb.njit(STEP_SIGNATURE, cache=True)
 def _hold_step(f, i, s, bus, k):
-    bus[i[0]] = bus[B.Q]  # sample the azimuth angle
-    bus[i[0] + 1] = k
-    s[0] += 1.0
+    bus[i[HI.out]] = bus[B.Q]  # sample the azimuth angle
+    bus[i[HI.out] + 1] = k
+    s[HS.count] += 1.0
 
 
-@SENSORS.register("test-hold", HoldConfig)
 def _build_hold(cfg, ctx):
-    slot = ctx.layout.add("sensors.hold", ["azimuth", "step"])
-    return Built("hold", _hold_step, np.zeros(1), np.array([slot.offset]), np.zeros(1),
-                 ctx.every(cfg.rate_hz, "sensors.hold.rate_hz"), [slot])
+    return Model(every=ctx.every(cfg.rate_hz))
 
 
 class ConstTorqueConfig(Section):
@@ -41,15 +44,23 @@ class ConstTorqueConfig(Section):
     latency_steps: int = 0
 
 
-@nb.njit(B.STEP_SIGNATURE, cache=True)
+CONST = Spec(params=Fields(torque=1), outputs=(Output("torque", signal="tau_cmd"),))
+CI, CP = CONST.I, CONST.P
+
+
+@nb.njit(STEP_SIGNATURE, cache=True)
 def _const_step(f, i, s, bus, k):
-    bus[B.TAU_CMD] = f[0]
+    bus[i[CI.torque]] = f[CP.torque]
 
 
-@CONTROLLERS.register("test-const", ConstTorqueConfig)
 def _build_const(cfg, ctx):
-    return Built("const", _const_step, np.array([cfg.torque_nm]), np.zeros(1, np.int64),
-                 np.zeros(1), 1, [], latency=cfg.latency_steps)
+    return Model(params={"torque": cfg.torque_nm}, latency=cfg.latency_steps)
+
+
+@pytest.fixture(autouse=True)
+def _components(register):
+    register(SENSORS, "test-hold", HoldConfig, HOLD, _hold_step, _build_hold)
+    register(CONTROLLERS, "test-const", ConstTorqueConfig, CONST, _const_step, _build_const)
 
 
 def base(**extra):
@@ -98,7 +109,7 @@ def test_same_seed_same_bits_other_seed_other_realisation():
 def test_chunking_does_not_change_the_result(monkeypatch):
     path = ROOT / "scenarios" / "ship_tracking.toml"
     ref = simulate(load_scenario(path, ["duration_s=4"]))
-    monkeypatch.setattr("workbench.sim.runner.CHUNK_SECONDS", 0.37)
+    monkeypatch.setattr("workbench.sim.build.CHUNK_SECONDS", 0.37)
     other = simulate(load_scenario(path, ["duration_s=4"]))
     for name in ref.signals:
         assert np.array_equal(ref.signals[name], other.signals[name]), name
@@ -163,7 +174,7 @@ def test_simulate_many_equals_separate_runs_bit_for_bit():
     a point with another seed gets its own realisation."""
     from pathlib import Path
 
-    from workbench.sim.runner import simulate_many
+    from workbench.sim import simulate_many
 
     path = Path(__file__).resolve().parents[1] / "scenarios" / "ship_tracking.toml"
     sets = [[], ["controller.design.position_crossover_hz=5"],
@@ -193,3 +204,33 @@ def test_streamed_estimate_kpis_equal_the_statistics_of_the_per_sample_errors():
     assert set(ref) <= set(r.kpis)
     for key, value in ref.items():
         assert r.kpis[key] == pytest.approx(value, rel=1e-9, abs=1e-15), key
+
+
+def test_any_number_of_sensors_runs_and_each_has_its_topic(tmp_path):
+    """Six sensors (the old loop had four slots) and two estimators: every one is a stage, every
+    sensor's samples are in the log under its own topic."""
+    from workbench.io.log import read_log
+
+    sensors = {"gyro": {"type": "gyro", "mount": "dish", "rate_hz": 1000.0},
+               "base": {"type": "gyro", "mount": "base", "rate_hz": 1000.0},
+               "encoder": {"type": "encoder"},
+               "acc": {"type": "accelerometer", "rate_hz": 200.0},
+               "ahrs": {"type": "ahrs", "rate_hz": 100.0},
+               "compass": {"type": "compass", "rate_hz": 10.0}}
+    scenario = scenario_from_dict(base(
+        sensors=sensors, estimator={"type": "kalman", "base_gyro": "base"},
+        estimators={"cf": {"type": "complementary", "base_gyro": "base"}}))
+    log = tmp_path / "six.mcap"
+    with pytest.warns(UserWarning, match="nothing in the loop reads this sensor"):
+        r = simulate(scenario, log)
+    topics = read_log(log).topics
+    for name in sensors:
+        assert f"/sensors/{name}" in topics
+        assert len(topics[f"/sensors/{name}"]["time_ns"]) == len(r.t)
+    assert {"/estimators/cf", "/estimator", "/estimators/cf/error"} <= set(topics)
+    # both estimators scored against the same truth, each under its own name
+    assert r.kpis["estimator_angle_rmse_azimuth_deg"] < 0.01
+    assert r.kpis["estimators_cf_angle_rmse_azimuth_deg"] < 0.01
+    # the encoder reading is what both estimators were given: the same floor of the same angle
+    np.testing.assert_array_equal(r.signals["sensors.encoder"],
+                                  np.floor(r.q * 65536 / (2 * np.pi)) * 2 * np.pi / 65536)

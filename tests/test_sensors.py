@@ -1,7 +1,7 @@
 """Tests of workbench.sensors against independent references: Allan deviation (allantools) of long
 simulated records, workbench.models.kinematics for the dish rates, finite differences of the sensor's world
 position for the specific force, hand-computed error terms on constant inputs, and whole runs of
-workbench.sim.runner for rates, determinism and independence of the random streams."""
+workbench.sim.simulate for rates, determinism and independence of the random streams."""
 
 import math
 
@@ -10,14 +10,16 @@ import pytest
 
 from workbench.sim import bus as B
 from workbench.models import kinematics as kin
-from workbench.sim import runner
 from workbench.scenario.config import ConfigError, scenario_from_dict
 from workbench.errors import WorkbenchError
-from workbench.sim.runner import BuildContext, Plant, build_plant, simulate
-from workbench.sensors import AccelerometerConfig, CompassConfig, EncoderConfig, GyroConfig, drive
-from workbench.sensors.aiding import build_compass, build_encoder
-from workbench.sensors.inertial import (FLICKER_FLOOR, GM_ALLAN_PEAK, GM_ALLAN_PEAK_TAU,
-                                        build_accelerometer, build_gyro)
+from workbench.sensors import drive
+from workbench.sensors._imu import FLICKER_FLOOR, GM_ALLAN_PEAK, GM_ALLAN_PEAK_TAU
+from workbench.sensors.accelerometer import AccelerometerConfig
+from workbench.sensors.compass import CompassConfig
+from workbench.sensors.encoder import EncoderConfig
+from workbench.sensors.gyro import GyroConfig
+from workbench.sim import simulate
+from workbench.sim.build import Plant, build_one, build_plant
 
 G = np.array([0.0, 0.0, -9.80665])
 DEG = math.pi / 180
@@ -25,14 +27,19 @@ SC = scenario_from_dict({})
 
 
 def context(plant_hz=100.0, seed=0, scenario=SC, dh=None):
-    """A build context without a run; ``dh`` replaces the paper's DH table."""
+    """How to build a sensor without a run; ``dh`` replaces the paper's DH table."""
     plant = build_plant(scenario.config)
     if dh is not None:
         from workbench.models.kinematics_nb import pack_dh
 
         arr = pack_dh(dh)
         plant = Plant(plant.params, plant.law, dh, arr, plant.boresight, plant.coupling, plant.q0)
-    return BuildContext(scenario, 1.0 / plant_hz, plant_hz, B.BusLayout(), seed, ".", plant)
+    return {"scenario": scenario, "plant_hz": plant_hz, "seed": seed, "plant": plant}
+
+
+def sensor(cfg, ctx, name="s"):
+    """The sensor of section ``cfg``, built on its own (``ctx`` from :func:`context`)."""
+    return build_one(cfg, name=f"sensors.{name}", **ctx)
 
 
 def truth(n=1, q=0, qd=0, rpy=0, omega=0, alpha=0, accel=0):
@@ -44,9 +51,9 @@ def truth(n=1, q=0, qd=0, rpy=0, omega=0, alpha=0, accel=0):
     return rows
 
 
-def once(build, cfg, rows, plant_hz=100.0, **kw):
+def once(cfg, rows, plant_hz=100.0, **kw):
     """Build a sensor and read one sample per truth row (the sensor's rate = the plant's)."""
-    b = build(cfg, context(plant_hz, **kw), "s")
+    b = sensor(cfg, context(plant_hz, **kw))
     return drive(b, rows, len(rows), dt=1.0 / plant_hz)
 
 
@@ -75,7 +82,7 @@ def oadev(y, rate, taus):
 def test_allan_deviation_recovers_arw_and_bias_instability():
     # 3 h at 100 Hz, stationary base, through build → prepare → compiled step.
     arw, bi, tc = 0.14, 10.0, 30.0  # °/√h, °/h, s
-    b = build_gyro(GyroConfig(arw_deg_per_sqrt_h=arw, bias_instability_deg_per_h=bi,
+    b = sensor(GyroConfig(arw_deg_per_sqrt_h=arw, bias_instability_deg_per_h=bi,
                               bias_correlation_time_s=tc), context(100.0, seed=7), "imu")
     y = np.degrees(drive(b, truth(), 3 * 3600 * 100, dt=0.01)) * 3600  # °/h
     taus = np.logspace(0, np.log10(3 * 3600 / 8), 40)
@@ -91,7 +98,7 @@ def test_allan_deviation_recovers_arw_and_bias_instability():
 
 def test_allan_deviation_of_rate_random_walk():
     rrw = 3.0  # °/h/√h
-    b = build_gyro(GyroConfig(rrw_deg_per_h_per_sqrt_h=rrw, rate_hz=1.0), context(1.0, seed=3),
+    b = sensor(GyroConfig(rrw_deg_per_h_per_sqrt_h=rrw, rate_hz=1.0), context(1.0, seed=3),
                    "imu")
     y = np.degrees(drive(b, truth(), 24 * 3600, dt=1.0)) * 3600
     taus = np.array([10.0, 100.0])
@@ -102,13 +109,13 @@ def test_allan_deviation_of_rate_random_walk():
 def test_white_noise_sigma_and_bias_terms():
     # Accelerometer: σ_d = VRW/√Δt; constant bias; run-to-run repeatability over seeds.
     cfg = AccelerometerConfig(vrw_ug_per_sqrt_hz=100.0, bias_ug=(50.0, -20.0, 0.0), rate_hz=400.0)
-    y = once(build_accelerometer, cfg, truth(200000), plant_hz=400.0) - [0, 0, 9.80665]
+    y = once(cfg, truth(200000), plant_hz=400.0) - [0, 0, 9.80665]
     ug = 1e-6 * 9.80665
     np.testing.assert_allclose(y.std(axis=0), 100 * ug * math.sqrt(400), rtol=0.01)
     sigma_mean = 100 * ug * math.sqrt(400) / math.sqrt(len(y))
     np.testing.assert_allclose(y.mean(axis=0), np.array([50.0, -20.0, 0.0]) * ug,
                                atol=4 * sigma_mean)
-    draws = np.array([once(build_gyro, GyroConfig(bias_repeatability_deg_per_h=5.0), truth(1),
+    draws = np.array([once(GyroConfig(bias_repeatability_deg_per_h=5.0), truth(1),
                            seed=s)[0] for s in range(300)])
     assert np.degrees(draws.std()) * 3600 == pytest.approx(5.0, rel=0.10)
 
@@ -124,7 +131,7 @@ def random_attitudes(n, seed=0):
 @pytest.mark.parametrize("mount", ["base", "dish"])
 def test_stationary_accelerometer_measures_minus_g_for_any_attitude(mount):
     rpy, q = random_attitudes(50)
-    f = once(build_accelerometer, AccelerometerConfig(mount=mount), truth(50, q=q, rpy=rpy))
+    f = once(AccelerometerConfig(mount=mount), truth(50, q=q, rpy=rpy))
     R = kin.rpy_matrix(rpy)  # world ← vehicle
     if mount == "dish":
         R = R @ kin.fkine(q)[:, :3, :3]
@@ -139,7 +146,7 @@ def test_lever_arm_on_a_rotating_base():
     omega, alpha = rng.normal(0, 1, (n, 3)), rng.normal(0, 2, (n, 3))
     accel = rng.normal(0, 3, (n, 3))
     r = np.array([0.5, -0.3, 1.2])
-    f = once(build_accelerometer, AccelerometerConfig(lever_arm_m=tuple(r)),
+    f = once(AccelerometerConfig(lever_arm_m=tuple(r)),
              truth(n, rpy=rpy, omega=omega, alpha=alpha, accel=accel))
     Rt = np.swapaxes(kin.rpy_matrix(rpy), 1, 2)
     expected = (Rt @ (accel - G)[..., None])[..., 0] + np.cross(alpha, r) \
@@ -153,21 +160,21 @@ def test_dish_gyro_equals_kinematics():
     rpy, q = random_attitudes(n, 2)
     rpy_rate, qd = rng.normal(0, 0.5, (n, 3)), rng.normal(0, 1.0, (n, 3))
     omega_v = kin.euler_rates_to_body(rpy, rpy_rate)
-    w = once(build_gyro, GyroConfig(mount="dish"), truth(n, q=q, qd=qd, rpy=rpy, omega=omega_v))
+    w = once(GyroConfig(mount="dish"), truth(n, q=q, qd=qd, rpy=rpy, omega=omega_v))
     R_world_dish = kin.total_transform(q, rpy)[:, :3, :3]
     world = kin.angular_velocity_world(q, qd, rpy, rpy_rate)
     np.testing.assert_allclose(w, (np.swapaxes(R_world_dish, 1, 2) @ world[..., None])[..., 0],
                                rtol=0, atol=1e-12)
     # and the relative part alone is kinematics.velocity's dish-frame rate
-    w_rel = once(build_gyro, GyroConfig(mount="dish"), truth(n, q=q, qd=qd))
+    w_rel = once(GyroConfig(mount="dish"), truth(n, q=q, qd=qd))
     np.testing.assert_allclose(w_rel, kin.velocity(q, qd)[0], rtol=0, atol=1e-12)
-    base = once(build_gyro, GyroConfig(), truth(n, q=q, qd=qd, rpy=rpy, omega=omega_v))
+    base = once(GyroConfig(), truth(n, q=q, qd=qd, rpy=rpy, omega=omega_v))
     np.testing.assert_allclose(base, omega_v, rtol=0, atol=0)
 
 
 def test_earth_rate_on_a_level_gyro():
     sc = scenario_from_dict({"site": {"latitude_deg": 45.0}})
-    w = once(build_gyro, GyroConfig(earth_rate=True), truth(1, rpy=(0, 0, 0.3)), scenario=sc)[0]
+    w = once(GyroConfig(earth_rate=True), truth(1, rpy=(0, 0, 0.3)), scenario=sc)[0]
     expected = kin.rpy_matrix([0, 0, 0.3]).T @ (7.292115e-5 * np.array([0, 1, 1]) / math.sqrt(2))
     np.testing.assert_allclose(w, expected, rtol=1e-12)
 
@@ -200,7 +207,7 @@ def test_dish_accelerometer_matches_differentiated_position():
     h = 1e-5
     rows = truth(len(t), q=q(t), qd=qd(t), rpy=rpy(t), omega=omega(t),
                  alpha=(omega(t + h) - omega(t - h)) / (2 * h), accel=acc(t))
-    b = build_accelerometer(AccelerometerConfig(mount="dish", lever_arm_m=tuple(lever),
+    b = sensor(AccelerometerConfig(mount="dish", lever_arm_m=tuple(lever),
                                                 rate_hz=1e4), context(1e4, dh=dh), "acc")
     f = drive(b, rows, len(t), dt=dt)
     idx = np.arange(100, len(t), 997)
@@ -217,26 +224,26 @@ W = np.array([0.1, -0.2, 0.3])  # rad/s
 
 
 def test_scale_factor_and_misalignment():
-    y = once(build_gyro, GyroConfig(scale_factor_ppm=(100, -200, 300)), truth(1, omega=W))[0]
+    y = once(GyroConfig(scale_factor_ppm=(100, -200, 300)), truth(1, omega=W))[0]
     np.testing.assert_allclose(y, W * (1 + np.array([100, -200, 300]) * 1e-6), rtol=1e-15)
     th = 2e-3
-    y = once(build_gyro, GyroConfig(misalignment_mrad=(0, 0, 2)), truth(1, omega=W))[0]
+    y = once(GyroConfig(misalignment_mrad=(0, 0, 2)), truth(1, omega=W))[0]
     Rz = np.array([[math.cos(th), -math.sin(th), 0], [math.sin(th), math.cos(th), 0], [0, 0, 1]])
     np.testing.assert_allclose(y, Rz.T @ W, rtol=1e-14)
     m = ((0, 1, -2), (3, 0, 4), (-5, 6, 0))
-    y = once(build_gyro, GyroConfig(misalignment_mrad=m), truth(1, omega=W))[0]
+    y = once(GyroConfig(misalignment_mrad=m), truth(1, omega=W))[0]
     np.testing.assert_allclose(y, (np.eye(3) + 1e-3 * np.array(m)) @ W, rtol=1e-14)
 
 
 def test_saturation_and_quantisation():
     w = np.array([3.0, -3.0, 0.5])
-    y = once(build_gyro, GyroConfig(range_deg_s=100.0), truth(1, omega=w))[0]
+    y = once(GyroConfig(range_deg_s=100.0), truth(1, omega=w))[0]
     np.testing.assert_array_equal(y, [100 * DEG, -100 * DEG, 0.5])
     res = 0.01 * DEG
-    y = once(build_gyro, GyroConfig(resolution_deg_s=0.01), truth(1, omega=W))[0]
+    y = once(GyroConfig(resolution_deg_s=0.01), truth(1, omega=W))[0]
     np.testing.assert_allclose(y / res, np.round(W / res), rtol=0, atol=1e-9)
     assert np.all(np.abs(y - W) <= res / 2)
-    y = once(build_accelerometer, AccelerometerConfig(range_g=0.5, resolution_ug=1000.0),
+    y = once(AccelerometerConfig(range_g=0.5, resolution_ug=1000.0),
              truth(1))[0]
     np.testing.assert_allclose(y, [0, 0, 0.5 * 9.80665], atol=1e-15)
 
@@ -245,7 +252,7 @@ def test_bandwidth_step_response_time_constant():
     fc, rate = 5.0, 1000.0
     step = np.zeros((400, 3))
     step[100:] = 1.0
-    y = once(build_gyro, GyroConfig(bandwidth_hz=fc, rate_hz=rate), truth(400, omega=step),
+    y = once(GyroConfig(bandwidth_hz=fc, rate_hz=rate), truth(400, omega=step),
              plant_hz=rate)[:, 0]
     n = np.arange(300)
     a = math.exp(-2 * math.pi * fc / rate)
@@ -259,8 +266,8 @@ def test_bandwidth_step_response_time_constant():
 def test_latency_shifts_by_whole_samples(lat):
     rows = truth(300, omega=np.sin(np.arange(300)[:, None] * [0.05, 0.07, 0.11]))
     noise = {"arw_deg_per_sqrt_h": 0.5, "bias_instability_deg_per_h": 20.0}
-    y0 = once(build_gyro, GyroConfig(**noise), rows)
-    y = once(build_gyro, GyroConfig(latency_s=lat / 100.0, **noise), rows)
+    y0 = once(GyroConfig(**noise), rows)
+    y = once(GyroConfig(latency_s=lat / 100.0, **noise), rows)
     np.testing.assert_array_equal(y[lat:], y0[:-lat])
     np.testing.assert_array_equal(y[:lat], np.broadcast_to(y0[0], (lat, 3)))
 
@@ -271,14 +278,14 @@ def test_encoder_quantisation_and_offset():
     cpr = np.array([4096, 1000, 360])
     off = np.array([10.0, -35.5, 0.25])
     res = 2 * np.pi / cpr
-    y = once(build_encoder, EncoderConfig(counts_per_rev=tuple(cpr), offset_deg=tuple(off)),
+    y = once(EncoderConfig(counts_per_rev=tuple(cpr), offset_deg=tuple(off)),
              truth(500, q=q))
     counts = y / res
     np.testing.assert_allclose(counts, np.round(counts), rtol=0, atol=1e-9)
     err = q + np.radians(off) - y
     assert np.all(err >= -1e-12) and np.all(err < res + 1e-12)
     np.testing.assert_array_equal(y, np.floor((q + np.radians(off)) * (cpr / (2 * np.pi))) * res)
-    yi = once(build_encoder, EncoderConfig(kind="incremental", counts_per_rev=tuple(cpr)),
+    yi = once(EncoderConfig(kind="incremental", counts_per_rev=tuple(cpr)),
               truth(500, q=q))
     np.testing.assert_array_equal(yi[0], 0.0)
     c = np.floor(q * (cpr / (2 * np.pi)))
@@ -288,10 +295,10 @@ def test_encoder_quantisation_and_offset():
 # ----------------------------------------------------------------------------------------- compass
 def test_compass_heading_of_vehicle_and_dish():
     rpy, q = random_attitudes(30, 5)
-    y = once(build_compass, CompassConfig(rate_hz=100), truth(30, rpy=rpy, q=q))
+    y = once(CompassConfig(rate_hz=100), truth(30, rpy=rpy, q=q))
     np.testing.assert_allclose(y[:, 0], kin.wrap_angle(rpy[:, 2]), atol=1e-12)
     np.testing.assert_array_equal(y[:, 1], 1.0)
-    y = once(build_compass, CompassConfig(rate_hz=100, mount="dish"), truth(30, rpy=rpy, q=q))
+    y = once(CompassConfig(rate_hz=100, mount="dish"), truth(30, rpy=rpy, q=q))
     bs = kin.boresight(q, rpy)
     np.testing.assert_allclose(y[:, 0], np.arctan2(bs[:, 1], bs[:, 0]), atol=1e-12)
 
@@ -300,7 +307,7 @@ def test_compass_noise_and_dropouts():
     n = 100000
     cfg = CompassConfig(rate_hz=10, noise_deg=2.0, dropout_fraction=0.3, dropout_mean_s=2.0,
                         dropout_windows_s=((100.0, 200.0),))
-    y = once(build_compass, cfg, truth(n, rpy=(0, 0, 1.0)), plant_hz=10.0)
+    y = once(cfg, truth(n, rpy=(0, 0, 1.0)), plant_hz=10.0)
     t = np.arange(n) / 10.0
     valid = y[:, 1] == 1
     assert not valid[(t >= 100) & (t < 200)].any()
@@ -348,7 +355,7 @@ def test_runs_are_deterministic_and_streams_independent(monkeypatch):
     assert not np.array_equal(more.signals["sensors.imu2"], a.signals["sensors.imu"])
     assert not np.array_equal(run({"imu": IMU}, seed=6).signals["sensors.imu"],
                               a.signals["sensors.imu"])
-    monkeypatch.setattr(runner, "CHUNK_SECONDS", 0.137)
+    monkeypatch.setattr("workbench.sim.build.CHUNK_SECONDS", 0.137)
     c = run({"imu": IMU, **others}, seed=5)
     for name in ("sensors.imu", "sensors.acc", "sensors.hdg"):
         np.testing.assert_array_equal(c.signals[name], a.signals[name])
@@ -356,12 +363,14 @@ def test_runs_are_deterministic_and_streams_independent(monkeypatch):
 
 def test_offline_chunking_and_order():
     cfg = GyroConfig(**{k: v for k, v in IMU.items() if k != "type"})
-    one = drive(build_gyro(cfg, context(1000.0), "g"), truth(), 5000, dt=1e-3)
-    parts = drive(build_gyro(cfg, context(1000.0), "g"), truth(), 5000, dt=1e-3, chunk=333)
+    one = drive(sensor(cfg, context(1000.0), "g"), truth(), 5000, dt=1e-3)
+    parts = drive(sensor(cfg, context(1000.0), "g"), truth(), 5000, dt=1e-3, chunk=333)
     np.testing.assert_array_equal(one, parts)
-    b = build_gyro(cfg, context(1000.0), "g")
+    b = sensor(cfg, context(1000.0), "g")
     with pytest.raises(RuntimeError, match="in order"):
         b.prepare(100, 50)
+    with pytest.raises(RuntimeError, match="noise rows"):  # a chunk longer than it was made for
+        b.prepare(0, 20_000)
 
 
 # ------------------------------------------------------------------------------------------ config
@@ -396,7 +405,6 @@ def test_build_errors_name_the_key(section, fragment):
 def test_ahrs_noise_drift_bias_and_latency():
     """The AHRS output: truth delayed by the latency, plus bias, plus noise of the stated σ."""
     from workbench.scenario.config import scenario_from_dict
-    from workbench.sim.runner import simulate
 
     base = {"duration_s": 60.0, "vehicle": {"profile": "ship", "heave_amp_m": 0.0}}
     exact = dict(base, sensors={"att": {"type": "ahrs", "rate_hz": 100.0, "latency_s": 0.03,

@@ -7,9 +7,11 @@ import numpy as np
 
 from workbench.sim import bus as B
 from workbench.scenario.config import scenario_from_dict
-from workbench.components.registry import CONTROLLERS
-from workbench.sim.runner import Built, simulate
+import pytest
+
+from workbench.components import CONTROLLERS, STEP_SIGNATURE, Fields, Input, Model, Output, Spec
 from workbench.scenario.schema import Section
+from workbench.sim import simulate
 
 
 class TruthPDConfig(Section):
@@ -18,19 +20,28 @@ class TruthPDConfig(Section):
     kd: float = 40.0
 
 
-@nb.njit(B.STEP_SIGNATURE, cache=True)
+PD = Spec(params=Fields(J=3, kp=1, kd=1),
+          inputs=(Input("reference", 3, "q_ref"), Input("angle", 3, "q"), Input("rate", 3, "qd")),
+          outputs=(Output("torque", signal="tau_cmd"),))
+P, I = PD.P, PD.I
+
+
+@nb.njit(STEP_SIGNATURE, cache=True)
 def _truth_pd(f, i, s, bus, k):
     # a test stand-in for a controller: PD on the true joint state (the tracker is under test)
     for a in range(3):
-        e = bus[B.Q_REF + a] - bus[B.Q + a]
-        bus[B.TAU_CMD + a] = f[a] * (f[0 + 3] * e - f[1 + 3] * bus[B.QD + a])
+        e = bus[i[I.reference] + a] - bus[i[I.angle] + a]
+        bus[i[I.torque] + a] = f[P.J + a] * (f[P.kp] * e - f[P.kd] * bus[i[I.rate] + a])
 
 
-@CONTROLLERS.register("test-truth-pd", TruthPDConfig)
 def _build(cfg, ctx):
-    J = ctx.plant.params[:, 0]
-    return Built("pd", _truth_pd, np.concatenate([J, [cfg.kp, cfg.kd]]), np.zeros(1, np.int64),
-                 np.zeros(1), 1)
+    return Model(params={"J": ctx.plant.params[:, 0], "kp": cfg.kp, "kd": cfg.kd},
+                 ideal="test stand-in: PD on the true joint state")
+
+
+@pytest.fixture(autouse=True)
+def _components(register):
+    register(CONTROLLERS, "test-truth-pd", TruthPDConfig, PD, _truth_pd, _build)
 
 
 def station(**extra):

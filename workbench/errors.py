@@ -32,9 +32,18 @@ class ParameterError(WorkbenchError, ValueError):
     """A numeric parameter is out of its valid range; the message names the parameter."""
 
 
-class StabilityWarning(UserWarning):
+class WorkbenchWarning(UserWarning):
+    """Something the user should know that does not stop the command; the CLI prints it as one
+    line ``warning: …``."""
+
+
+class StabilityWarning(WorkbenchWarning):
     """A configuration that will run but is numerically doubtful (e.g. a plant step above the
-    RK4 stability bound); the CLI prints it as one line ``warning: …``."""
+    RK4 stability bound)."""
+
+
+class UnusedSignalWarning(WorkbenchWarning):
+    """A component's output that no stage reads and nothing scores (it is still logged)."""
 
 
 class Diverged(Exception):

@@ -420,10 +420,10 @@ def main(argv=None) -> int:
     """Entry point of the ``workbench`` console script; returns the exit status."""
     import warnings
 
-    from workbench.errors import Diverged, StabilityWarning, Terminated, interruptible
+    from workbench.errors import Diverged, Terminated, WorkbenchWarning, interruptible
 
     def one_line(message, category, filename, lineno, file=None, line=None):
-        if issubclass(category, StabilityWarning):
+        if issubclass(category, WorkbenchWarning):
             print(f"warning: {message}", file=sys.stderr)
         else:
             _show(message, category, filename, lineno, file, line)

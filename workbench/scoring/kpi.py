@@ -131,7 +131,8 @@ def estimate_kpis_from_sums(groups, sums) -> dict:
     out = {}
     row = 0
     for group in groups:
-        slot, kind = group[0].split(".", 1)
+        slot, kind = group[0].rsplit(".", 1)
+        slot = slot.replace(".", "_")  # "estimators.cf" → estimators_cf_angle_rmse_…
         unit = "deg_s" if kind == "rate" else "deg"
         for axis in AXES:
             s, ss, m, n = sums[row]

@@ -22,16 +22,12 @@ import numpy as np
 
 from workbench.components.contract import Component, Input, Model
 from workbench.components.registry import REGISTRIES
-from workbench.errors import WorkbenchError
+from workbench.errors import UnusedSignalWarning, WorkbenchError
 from workbench.scenario import timebase
 from workbench.sim import bus as B
 
 CHUNK_SECONDS = 10.0
 """Simulated seconds per chunk of a streamed run (the log is written chunk by chunk)."""
-
-
-class UnusedSignalWarning(UserWarning):
-    """A component's output that no stage reads and nothing scores (it is still logged)."""
 
 
 def rng_for(seed: int, component: str) -> np.random.Generator:
@@ -235,6 +231,10 @@ class Stage:
         return self.component.step
 
     @property
+    def latency(self) -> int:
+        return self.model.latency
+
+    @property
     def kind(self) -> str:
         return self.component.kind
 
@@ -309,8 +309,8 @@ def _source(inp: Input, cfg, model: Model) -> Optional[str]:
     return string.Formatter().vformat(inp.source, (), values)
 
 
-def _wire(stage_name, where, comp: Component, cfg, model: Model, ctx: BuildContext,
-          outputs: dict, drivers: dict) -> tuple[dict, dict]:
+def _wire(where, comp: Component, cfg, model: Model, ctx: BuildContext,
+          outputs: dict) -> tuple[dict, dict]:
     """The int parameters of the inputs and outputs (offsets), and the resolved inputs."""
     values, resolved = {}, {}
     for inp in comp.spec.inputs:
@@ -349,44 +349,72 @@ def build_stages(scenario, chunk_steps: int | None = None):
                        scenario.base_dir, plant)
     chunk = chunk_steps or int(CHUNK_SECONDS * cfg.rates.plant_hz)
     found = [(inst, component_of(inst)) for inst in instances(cfg)]
-    own = []  # every stage's output slots first, in stage order: the layout is the scenario's
-    for inst, comp in found:
-        slots = {}
-        for out in comp.spec.outputs:
-            if out.signal is None:
-                name = inst.name if out.name == "out" else f"{inst.name}.{out.name}"
-                slots[out.name] = layout.add(name, out.columns, out.unit, inst.name,
-                                             out.diagnostic)
-        own.append(slots)
+    # every stage's output slots first, in stage order: the layout is the scenario's alone
+    own = [_allocate(layout, inst, comp) for inst, comp in found]
     drivers: dict[str, str] = {}
-    stages = []
-    for (inst, comp), slots in zip(found, own):
-        for out in comp.spec.outputs:
-            if out.signal is not None:
-                if out.signal not in B.COMMANDS:
-                    raise WorkbenchError(f"{inst.where}: {comp.name!r} cannot drive "
-                                         f"{out.signal!r} (loop signals: {', '.join(B.COMMANDS)})")
-                if out.signal in drivers:
-                    raise WorkbenchError(f"{inst.where}: {out.signal} is driven by "
-                                         f"{drivers[out.signal]} already")
-                drivers[out.signal] = inst.where
-        c = replace(ctx, name=inst.name, where=inst.where, reads=ctx.reads)
-        model = comp.build(inst.section, c)
-        if not isinstance(model, Model):
-            raise TypeError(f"{comp.module}: build of {comp.name!r} returned "
-                            f"{type(model).__name__}, not a Model")
-        wired, resolved = _wire(inst.name, inst.where, comp, inst.section, model, c, slots,
-                                drivers)
-        spec = comp.spec
-        i = spec.wiring.pack({**wired, **model.ints}, tail=model.ints_tail, dtype=np.int64,
-                             where=f"{comp.name} ints")
-        f = spec.params.pack(model.params, tail=model.params_tail, where=f"{comp.name} params")
-        rows = -(-chunk // model.every) + 1 if spec.noise_width else 0
-        s = comp.init(model, rows)
-        stages.append(Stage(inst.name, inst.where, comp, model, f, i, s, list(slots.values()),
-                            resolved))
+    stages = [_build(inst, comp, slots, ctx, drivers, chunk)
+              for (inst, comp), slots in zip(found, own)]
     _warn_unused(stages, ctx.reads)
     return plant, layout, ctx, stages
+
+
+def build_one(section, *, kind: str = "sensor", name: str = "sensors.s", scenario=None,
+              plant_hz: float | None = None, seed: int | None = None, plant: Plant | None = None,
+              chunk_steps: int | None = None) -> Stage:
+    """One component built on its own, on a bus of its own (offline driving of a sensor, tests):
+    its inputs may name only signals of the loop block. ``scenario``: the context (site, antenna;
+    default an empty scenario), ``plant_hz`` / ``seed`` / ``plant``: in place of its own."""
+    if scenario is None:
+        from workbench.scenario.config import scenario_from_dict
+
+        scenario = scenario_from_dict({})
+    cfg = scenario.config
+    plant_hz = plant_hz or cfg.rates.plant_hz
+    ctx = BuildContext(scenario, 1.0 / plant_hz, plant_hz, B.BusLayout(),
+                       cfg.seed if seed is None else seed, scenario.base_dir,
+                       plant or build_plant(cfg))
+    where = name if kind != "tracker" else "tracking"
+    inst = Instance(kind, name, where, section)
+    comp = component_of(inst)
+    return _build(inst, comp, _allocate(ctx.layout, inst, comp), ctx, {},
+                  chunk_steps or int(CHUNK_SECONDS * plant_hz))
+
+
+def _allocate(layout: B.BusLayout, inst: Instance, comp: Component) -> dict:
+    """The instance's own output slots (``{output name: Slot}``)."""
+    slots = {}
+    for out in comp.spec.outputs:
+        if out.signal is None:
+            name = inst.name if out.name == "out" else f"{inst.name}.{out.name}"
+            slots[out.name] = layout.add(name, out.columns, out.unit, inst.name, out.diagnostic)
+    return slots
+
+
+def _build(inst: Instance, comp: Component, slots: dict, ctx: BuildContext, drivers: dict,
+           chunk: int) -> Stage:
+    """Build, wire, pack and initialise one instance."""
+    for out in comp.spec.outputs:
+        if out.signal is not None:
+            if out.signal not in B.COMMANDS:
+                raise WorkbenchError(f"{inst.where}: {comp.name!r} cannot drive "
+                                     f"{out.signal!r} (loop signals: {', '.join(B.COMMANDS)})")
+            if out.signal in drivers:
+                raise WorkbenchError(f"{inst.where}: {out.signal} is driven by "
+                                     f"{drivers[out.signal]} already")
+            drivers[out.signal] = inst.where
+    c = replace(ctx, name=inst.name, where=inst.where, reads=ctx.reads)
+    model = comp.build(inst.section, c)
+    if not isinstance(model, Model):
+        raise TypeError(f"{comp.module}: build of {comp.name!r} returned "
+                        f"{type(model).__name__}, not a Model")
+    wired, resolved = _wire(inst.where, comp, inst.section, model, c, slots)
+    spec = comp.spec
+    i = spec.wiring.pack({**wired, **model.ints}, tail=model.ints_tail, dtype=np.int64,
+                         where=f"{comp.name} ints")
+    f = spec.params.pack(model.params, tail=model.params_tail, where=f"{comp.name} params")
+    rows = -(-chunk // model.every) + 1 if spec.noise_width else 0
+    s = comp.init(model, rows)
+    return Stage(inst.name, inst.where, comp, model, f, i, s, list(slots.values()), resolved)
 
 
 def _warn_unused(stages, reads) -> None:
@@ -394,6 +422,6 @@ def _warn_unused(stages, reads) -> None:
         scored = {s[0].rsplit(".", 1)[0] for s in st.scored()}
         for slot in st.slots:
             if not slot.diagnostic and slot.name not in reads and slot.name not in scored:
+                what = "this sensor" if st.kind == "sensor" else f"its output {slot.name!r}"
                 warnings.warn(UnusedSignalWarning(
-                    f"{st.where}: nothing in the loop reads {slot.name!r} (it is logged)"),
-                    stacklevel=3)
+                    f"{st.where}: nothing in the loop reads {what} (it is logged)"), stacklevel=4)

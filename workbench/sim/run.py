@@ -19,7 +19,8 @@ import numpy as np
 from workbench.errors import Diverged, Terminated
 from workbench.scenario.timebase import every
 from workbench.sim import bus as B
-from workbench.sim.build import CHUNK_SECONDS, build_stages, line_of_sight, rng_for
+from workbench.sim import build
+from workbench.sim.build import build_stages, line_of_sight, rng_for
 from workbench.sim.result import Result, make_result
 
 BATCH_CHUNK_SECONDS = 60.0
@@ -78,7 +79,7 @@ def _shared_key(scenario) -> str:
 
 
 def _run_batch(scenarios, log_paths, *, keep: bool, overwrite: bool = False,
-               chunk_seconds: float = CHUNK_SECONDS) -> list:
+               chunk_seconds: float | None = None) -> list:
     """Run scenarios sharing one disturbance and noise realisation (:func:`simulate_many`), chunk by
     chunk side by side: the first run samples the vehicle and draws the sensor noise, the others
     copy it."""
@@ -86,6 +87,7 @@ def _run_batch(scenarios, log_paths, *, keep: bool, overwrite: bool = False,
     from workbench.models.inputs import open_loop_torque, read_torque_table
 
     wall0 = time.perf_counter()
+    chunk_seconds = build.CHUNK_SECONDS if chunk_seconds is None else chunk_seconds
     lead = scenarios[0]
     cfg = lead.config
     plant_hz = cfg.rates.plant_hz
@@ -137,7 +139,7 @@ class _Run:
     """One run's state between chunks: its stages, plant state, record and KPI inputs."""
 
     def __init__(self, scenario, motion, log_path, *, keep: bool, overwrite: bool,
-                 record: np.ndarray | None = None, chunk_seconds: float = CHUNK_SECONDS):
+                 record: np.ndarray | None = None, chunk_seconds: float = 10.0):
         """``record``: a record buffer to share with the other runs of a batch (each run
         consumes its rows within :meth:`advance`, before the next run writes them)."""
         from workbench.models import kinematics as kin

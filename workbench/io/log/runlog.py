@@ -84,9 +84,10 @@ def write_part(recorder, part, layout, plant, frames_every, los):
         recorder.write_signals("/" + slot.name.replace(".", "/"), t_ns,
                                {leaf: rows[:, slot.slice]}, {leaf: slot.columns})
     errors = part.get("estimate_errors", {})
-    for topic in sorted({name.split(".")[0] for name in errors}):
-        fields = {n.split(".", 1)[1]: e for n, e in errors.items() if n.startswith(topic + ".")}
-        recorder.write_signals(f"/{topic}/error", t_ns, fields,
+    for slot in sorted({name.rsplit(".", 1)[0] for name in errors}):  # "estimators.cf.angle"
+        fields = {n.rsplit(".", 1)[1]: e for n, e in errors.items()
+                  if n.rsplit(".", 1)[0] == slot}
+        recorder.write_signals("/" + slot.replace(".", "/") + "/error", t_ns, fields,
                                {k: list(AXES) for k in fields})
     sel = slice(None, None, frames_every)
     recorder.write_frames(t_ns[sel], rows[sel, B.Q:B.Q + 3], rows[sel, B.VEH_RPY:B.VEH_RPY + 3],
