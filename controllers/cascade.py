@@ -57,7 +57,6 @@ from controllers.common import (
     filter_reference,
     has_estimator,
     per_axis,
-    python_wrap,
     reference_filter,
     timing,
     wrap,
@@ -281,7 +280,7 @@ class CascadeReference:
             rd, _ = self.ref[a].step(r[a])
             if law.feedforward == "reference":
                 ff[a] = rd
-            e = python_wrap(r[a] - theta[a])
+            e = wrap(r[a] - theta[a])
             w_free = law.kp[a] * e + self.Ip[a] + ff[a]
             w_ref = min(max(w_free, -law.rate_limit), law.rate_limit)
             e_w = w_ref - rate[a]

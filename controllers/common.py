@@ -29,6 +29,7 @@ import workbench._numba_cache  # noqa: F401  (before any @njit: cross-file stale
 from workbench import AXES
 from workbench.components import Input, Output
 from workbench.errors import WorkbenchError
+from workbench.models.angles import wrap
 from workbench.scenario.schema import NonNegative, Positive, Section
 
 PerAxis = Union[Positive, tuple[Positive, Positive, Positive]]
@@ -156,13 +157,6 @@ def _reference_filter(hz: float, T: float) -> np.ndarray:
 
 
 @nb.njit(cache=True, inline="always")
-def wrap(x):
-    """Angle wrapped to (−π, π]: errors and increments take the shorter way round."""
-    m = math.pi - x
-    return math.pi - (m - 2.0 * math.pi * math.floor(m / (2.0 * math.pi)))
-
-
-@nb.njit(cache=True, inline="always")
 def clamp(v, limit):
     """``v`` saturated at ``±limit``."""
     return min(max(v, -limit), limit)
@@ -210,12 +204,6 @@ class FeedforwardKeys(Section):
     reference_filter_hz: Positive = 20.0  # bandwidth of the filter that differentiates Q_REF
 
 
-def python_wrap(x: float) -> float:
-    """:func:`wrap` for the Python references."""
-    m = math.pi - x
-    return math.pi - (m - 2.0 * math.pi * math.floor(m / (2.0 * math.pi)))
-
-
 class ReferenceFilter:
     """Readable Python twin of :func:`filter_reference` (one axis)."""
 
@@ -226,7 +214,7 @@ class ReferenceFilter:
 
     def step(self, r: float) -> tuple[float, float]:
         """New reference ``r`` → ``(q̇_ref, q̈_ref)``."""
-        d = python_wrap(self.x1 - r)
+        d = wrap(self.x1 - r)
         d_new = self.phi[0, 0] * d + self.phi[0, 1] * self.x2
         self.x2 = self.phi[1, 0] * d + self.phi[1, 1] * self.x2
         self.x1 = r + d_new

@@ -49,7 +49,6 @@ from controllers.common import (
     friction_compensation,
     friction_feedforward,
     per_axis,
-    python_wrap,
     reference_filter,
     timing,
     wrap,
@@ -241,12 +240,12 @@ class LqgReference:
         for a, d in enumerate(law.designs):
             rd, rdd = self.ref[a].step(r[a])
             if law.observer == "dlqe":
-                x_hat = self.x_pred[a] + d.M * python_wrap(y[a] - self.x_pred[a][0])
+                x_hat = self.x_pred[a] + d.M * wrap(y[a] - self.x_pred[a][0])
             else:
                 x_hat = self.x_pred[a].copy()
                 x_hat[0], x_hat[1] = y[a], rate[a]
             err = x_hat.copy()
-            err[0] = python_wrap(x_hat[0] - r[a])
+            err[0] = wrap(x_hat[0] - r[a])
             err[1] = x_hat[1] - rd
             ff = law.J[a] * rdd + law.b[a] * rd if law.feedforward else 0.0
             ff += friction_compensation(law.friction, law.coulomb[a], law.friction_width, rd)
@@ -255,7 +254,7 @@ class LqgReference:
             for key, val in (("angle", x_hat[0]), ("rate", x_hat[1]), ("error", -err[0]),
                              ("integral", self.x_I[a]), ("ff", ff)):
                 terms[key][a] = val
-            e_meas = python_wrap(y[a] - r[a])
+            e_meas = wrap(y[a] - r[a])
             if law.anti_windup == "none" or u[a] == v or e_meas * v > 0.0:
                 self.x_I[a] += T * e_meas
             self.x_pred[a] = d.phi @ x_hat + d.gamma * u[a]

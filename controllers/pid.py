@@ -48,7 +48,6 @@ from controllers.common import (
     friction_compensation,
     friction_feedforward,
     per_axis,
-    python_wrap,
     reference_filter,
     timing,
     wrap,
@@ -241,10 +240,10 @@ class PidReference:
             rate, accel = self.ref.step(r)
             ff = law.J[a] * accel + law.b[a] * rate if law.feedforward else 0.0
             ff += friction_compensation(law.friction, law.coulomb[a], law.friction_width, rate)
-            e = python_wrap(r - y)
-            P = law.kp[a] * (e - (1.0 - law.b_weight) * python_wrap(r - self.origin))
+            e = wrap(r - y)
+            P = law.kp[a] * (e - (1.0 - law.b_weight) * wrap(r - self.origin))
             tf = law.tf[a]
-            self.D = (tf * self.D - law.kd[a] * python_wrap(y - self.y_prev)) / (tf + T)
+            self.D = (tf * self.D - law.kd[a] * wrap(y - self.y_prev)) / (tf + T)
             v = P + self.I + self.D + ff
             u = min(max(v, -law.tau_max[a]), law.tau_max[a])
             terms = {"error": e, "p": P, "i": self.I, "d": self.D, "ff": ff}

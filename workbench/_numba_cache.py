@@ -1,13 +1,19 @@
-"""numba's disk cache, made safe for kernels that call kernels in other files.
+"""numba's disk cache, made safe for kernels that call kernels in other files — the one mechanism.
 
 numba decides that a cached function is stale only when *its own* source file changes. Our
-kernels call and inline each other across modules (the runner inlines the plant step, sensors
-use shared kinematics, the bus offsets are compiled in), so an edit to one file could leave
-another file's cached machine code silently out of date. Here the cache stamp of every kernel
-of this project is the hash of *all* of the project's Python files that compile kernels, so any
-such edit recompiles everything (a fresh clone, as in CI, has no cache anyway).
+kernels call and inline each other across modules (the loop inlines the plant step, sensors and
+estimators use the shared kinematics, the bus offsets and every component's declared field offsets
+are compiled in as constants), so an edit to one file could leave another file's cached machine
+code silently out of date. Here the cache stamp of every kernel includes the hash of *all* of the
+project's Python files that compile kernels, so any such edit recompiles everything (a fresh clone,
+as in CI, has no cache anyway).
 
-Imported by every module that defines numba kernels, before it defines them.
+The same holds for kernels outside the project — an installed plugin, a file loaded with
+``workbench --components``, a notebook cell — whose code inlines project kernels or reads project
+constants: their stamp is the project's together with their own source's (numba's usual one).
+
+Imported by :mod:`workbench.components.contract` (so by every component file) and by every other
+module that defines numba kernels, before it defines them.
 """
 
 from __future__ import annotations
@@ -25,9 +31,9 @@ _PACKAGES = ("workbench", "estimators", "controllers")
 def _in_project(py_file: str) -> bool:
     try:
         rel = Path(py_file).resolve().relative_to(_ROOT)
-    except ValueError:
+    except (ValueError, OSError):
         return False
-    return rel.parts[:1] and rel.parts[0] in _PACKAGES
+    return bool(rel.parts[:1]) and rel.parts[0] in _PACKAGES
 
 
 @functools.lru_cache(maxsize=1)
@@ -44,16 +50,12 @@ def project_stamp() -> bytes:
 
 
 class _ProjectStamp:
-    """Mixin: the project-wide stamp instead of the function's own file."""
-
-    @classmethod
-    def from_function(cls, py_func, py_file):
-        if not _in_project(py_file):
-            return None
-        return super().from_function(py_func, py_file)
+    """Mixin: the project-wide stamp, with the function's own source stamp for code outside it."""
 
     def get_source_stamp(self):
-        return project_stamp()
+        if _in_project(getattr(self, "_py_file", "")):
+            return project_stamp()
+        return (project_stamp(), super().get_source_stamp())
 
 
 class ProjectUserProvidedLocator(_ProjectStamp, caching.UserProvidedCacheLocator):
@@ -64,10 +66,22 @@ class ProjectInTreeLocator(_ProjectStamp, caching.InTreeCacheLocator):
     """The usual ``__pycache__`` next to the source."""
 
 
+class ProjectUserWideLocator(_ProjectStamp, caching.UserWideCacheLocator):
+    """A source folder that is not writable (an installed plugin): the user-wide cache."""
+
+
+class ProjectIPythonLocator(_ProjectStamp, caching.IPythonCacheLocator):
+    """A function defined in a notebook cell."""
+
+
+_LOCATORS = (ProjectUserProvidedLocator, ProjectInTreeLocator, ProjectUserWideLocator,
+             ProjectIPythonLocator)
+
+
 def install() -> None:
-    """Put the project locators first (idempotent)."""
+    """Put the project locators first, in numba's own order (idempotent)."""
     classes = caching.CacheImpl._locator_classes
-    for cls in (ProjectInTreeLocator, ProjectUserProvidedLocator):
+    for cls in reversed(_LOCATORS):
         if cls not in classes:
             classes.insert(0, cls)
 

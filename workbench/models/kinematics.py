@@ -19,6 +19,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from workbench.models.angles import wrap_angle  # noqa: F401  (the one wrap; used below)
+
 from workbench.errors import ParameterError
 
 FRAME_NAMES = ("vehicle", "azimuth", "cross_level", "dish")
@@ -52,23 +54,6 @@ def _nonzero_unit(v, name: str) -> np.ndarray:
     if np.any(n < 1e-300):
         raise ParameterError(f"{name}: must be a non-zero vector")
     return v / n
-
-
-def wrap_angle(x):
-    """Wrap angles to the half-open interval (-π, π].
-
-    Parameters
-    ----------
-    x : array_like
-        Angles [rad].
-
-    Returns
-    -------
-    ndarray
-        ``x`` shifted by whole turns into (-π, π]; π stays π and -π becomes π.
-    """
-    x = np.asarray(x, dtype=float)
-    return np.pi - np.mod(np.pi - x, 2.0 * np.pi)
 
 
 # --------------------------------------------------------------------------------------------- DH chain

@@ -15,6 +15,7 @@ import numba as nb
 import numpy as np
 
 import workbench._numba_cache  # noqa: F401  (before any @njit: cross-file stale-cache safety)
+from workbench.models.angles import wrap
 
 DH_STRIDE = 6
 DH_SIZE = 3 * DH_STRIDE
@@ -151,13 +152,6 @@ def joint_rates(dh, q, omega_dish, omega_base, out, work):
     r1 = R[3] * w0 + R[4] * w1 + R[5] * w2 - omega_base[1]
     r2 = R[6] * w0 + R[7] * w1 + R[8] * w2 - omega_base[2]
     out[0], out[1], out[2] = solve_axes(z0, z1, z2, r0, r1, r2)
-
-
-@nb.njit(cache=True)
-def wrap(x):
-    """Angle wrapped to (−π, π], as :func:`workbench.models.kinematics.wrap_angle`."""
-    m = math.pi - x
-    return math.pi - (m - 2.0 * math.pi * math.floor(m / (2.0 * math.pi)))
 
 
 @nb.njit(cache=True)

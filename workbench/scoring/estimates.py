@@ -5,6 +5,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from workbench.models.angles import wrap_angle
+
 
 def scored_groups(stages) -> list[tuple[str, list, list, list]]:
     """Every stage's scored groups, ``(name, estimate columns, truth columns, angle flags)``, e.g.
@@ -25,7 +27,7 @@ def estimate_errors(rows, groups, truth_rows=None) -> dict:
         # contiguous columns (the usual case) as slices: views, not fancy-index copies
         e = rows[:, est[0]:est[-1] + 1] if est == list(range(est[0], est[-1] + 1)) else rows[:, est]
         err = e - truth_rows[:, truth[0]:truth[-1] + 1]
-        if angle[0]:  # angles: the shorter way round, into [−π, π) (a floor, not a slow %)
-            err -= 2 * np.pi * np.floor((err + np.pi) / (2 * np.pi))
+        if angle[0]:  # angles: the shorter way round
+            err = wrap_angle(err)
         out[name] = err
     return out

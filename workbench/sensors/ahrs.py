@@ -19,6 +19,7 @@ import numba as nb
 import numpy as np
 
 from workbench.components import SENSORS, STEP_SIGNATURE, Fields, Model, Output, Spec
+from workbench.models.angles import wrap
 from workbench.scenario.schema import NonNegative, Positive, Section
 from workbench.sensors._noise import HEADER, noise_prepare
 from workbench.sim import bus as B
@@ -69,7 +70,7 @@ def ahrs_step(f, i, s, bus, k):
             s[S.drift + c] = f[P.phi] * s[S.drift + c] + f[P.drive + c] * s[row + 3 + c]
             value += s[S.drift + c] + f[P.sigma + c] * s[row + c]
         if c == 2:
-            value = math.atan2(math.sin(value), math.cos(value))
+            value = wrap(value)
         bus[i[I.out] + c] = value
     if nlat > 0:
         s[S.ring_pos] = (pos + 1) % nlat

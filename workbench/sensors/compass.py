@@ -19,7 +19,8 @@ from pydantic import Field, model_validator
 
 from workbench.components import SENSORS, STEP_SIGNATURE, Fields, Model, Output, Spec
 from workbench.errors import WorkbenchError
-from workbench.models.kinematics_nb import DH_SIZE, dish_rotation, rpy_to_matrix, wrap
+from workbench.models.angles import wrap
+from workbench.models.kinematics_nb import DH_SIZE, dish_rotation, rpy_to_matrix
 from workbench.scenario.schema import NonNegative, Positive, Section
 from workbench.sensors._noise import HEADER, noise_prepare
 from workbench.sim import bus as B

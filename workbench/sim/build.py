@@ -365,7 +365,7 @@ def build_one(section, *, kind: str = "sensor", name: str = "sensors.s", scenari
     its inputs may name only signals of the loop block. ``scenario``: the context (site, antenna;
     default an empty scenario), ``plant_hz`` / ``seed`` / ``plant``: in place of its own."""
     if scenario is None:
-        from workbench.scenario.config import scenario_from_dict
+        from workbench.scenario import scenario_from_dict
 
         scenario = scenario_from_dict({})
     cfg = scenario.config

@@ -26,7 +26,8 @@ import numba as nb
 import numpy as np
 
 import workbench._numba_cache  # noqa: F401  (before any @njit: the one cache mechanism)
-from workbench.models.kinematics_nb import chain_frames, rpy_rotation, wrap
+from workbench.models.angles import wrap
+from workbench.models.kinematics_nb import chain_frames, rpy_rotation
 from workbench.models.plant.siso import net_torque, step_axis
 from workbench.sim import bus as B
 from workbench.sim.dispatch import floats, ints, step_at
@@ -176,7 +177,7 @@ def run_chunk(k0, n, dt, law, pp, x, coupling, dh, exo, steps, views, every, rin
             row += 1
             for c in range(est_cols.size):
                 e = bus[est_cols[c]] - bus[truth_cols[c]]
-                if angle[c] == 1 and not -math.pi < e <= math.pi:
+                if angle[c] == 1:
                     e = wrap(e)
                 sums[c, 0] += e
                 sums[c, 1] += e * e

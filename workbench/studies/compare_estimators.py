@@ -13,6 +13,7 @@ from pathlib import Path
 import numpy as np
 
 from workbench import AXES
+from workbench.models.angles import wrap_angle
 from workbench.errors import WorkbenchError
 
 
@@ -40,7 +41,7 @@ def compare_estimators(scenario, names, seeds=1):
                 q = np.column_stack([joints[f"q_{a}"] for a in AXES])
                 for name in names:
                     err = report[name]["estimates"][:, :3] - q
-                    traces[name] = (t, (err + np.pi) % (2 * np.pi) - np.pi)
+                    traces[name] = (t, wrap_angle(err))
             for name in names:
                 fig = dict(report[name])
                 fig.pop("estimates")
@@ -104,7 +105,7 @@ def main(scenario_path, names, seeds=1, sets=(), plot_path=None, as_json=False) 
     """CLI body of ``workbench compare-estimators``."""
     import json
 
-    from workbench.scenario.config import load_scenario
+    from workbench.scenario import load_scenario
 
     if seeds < 1:
         raise WorkbenchError(f"--seeds: must be >= 1, got {seeds}")

@@ -25,7 +25,8 @@ import numpy as np
 from workbench import AXES
 from workbench.components import STEP_SIGNATURE, TRACKERS, Fields, Input, Model, Output, Spec
 from workbench.errors import WorkbenchError
-from workbench.models.kinematics_nb import ikine, wrap
+from workbench.models.angles import wrap
+from workbench.models.kinematics_nb import ikine
 from workbench.scenario.schema import Positive, Section
 
 COLUMNS = tuple(f"target_{a}" for a in AXES) + tuple(f"rate_{a}" for a in AXES) + ("acquired",)
