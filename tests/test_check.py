@@ -41,7 +41,7 @@ def test_reproduce_is_bit_identical_and_what_if_changes_one_thing(tmp_path, caps
 
 
 def test_switching_a_component_type_drops_the_old_types_keys():
-    from workbench.scenario.config import apply_overrides
+    from workbench.scenario import apply_overrides
 
     data = {"controller": {"type": "cascade", "feedforward": "auto", "rate_hz": 500.0,
                            "gyro": "gyro"}}

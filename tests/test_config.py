@@ -7,7 +7,7 @@ from pathlib import Path
 import pytest
 
 from workbench.commands.main import main
-from workbench.scenario.config import ConfigError, load_scenario, scenario_from_dict, validate
+from workbench.scenario import ConfigError, load_scenario, scenario_from_dict, validate
 
 SCENARIOS = sorted(Path(__file__).resolve().parents[1].glob("scenarios/*.toml"))
 
@@ -116,7 +116,7 @@ def test_in_memory_scenario_errors_name_the_source():
 ])
 def test_a_boolean_is_not_a_number(data, where):
     """TOML's true/false in a numeric key is a mistake (pydantic would read it as 1 / 0)."""
-    from workbench.scenario.config import scenario_from_dict
+    from workbench.scenario import scenario_from_dict
 
     with pytest.raises(ConfigError, match=re.escape(where)):
         scenario_from_dict(data)

@@ -22,7 +22,7 @@ from controllers.report import pid_report
 from controllers.lqg import LqgReference, lqg_law
 from controllers.pid import PidReference, pid_law
 from workbench.sim import bus as B
-from workbench.scenario.config import ConfigError, scenario_from_dict
+from workbench.scenario import ConfigError, scenario_from_dict
 from workbench.models.plant.friction import law_code
 from workbench.models.plant.siso import step_axis
 from controllers import cascade

@@ -11,7 +11,7 @@ import pytest
 
 from workbench.sim import bus as B
 from workbench.commands.main import main
-from workbench.scenario.config import scenario_from_dict
+from workbench.scenario import scenario_from_dict
 from workbench.errors import Diverged, StabilityWarning
 from workbench.io.log import read_log
 from workbench.models.plant.siso import RK4_REAL_STABILITY, pack_params, stable_step, stiffness

@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from workbench.scenario.config import load_scenario, scenario_from_dict
+from workbench.scenario import load_scenario, scenario_from_dict
 from workbench.errors import WorkbenchError
 from workbench.sim import simulate
 

@@ -26,7 +26,7 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from workbench.scenario.config import load_scenario, validate
+from workbench.scenario import load_scenario, validate
 from workbench.io.csvio import read_table
 from workbench.errors import WorkbenchError
 from workbench.io.imu import read_imu_csv

@@ -11,7 +11,7 @@ import pytest
 from workbench.sim import bus as B
 from workbench.commands import compare as logcompare
 from workbench.studies import matrix
-from workbench.scenario.config import read_toml
+from workbench.scenario import read_toml
 from workbench.errors import WorkbenchError
 from workbench.components import CONTROLLERS, STEP_SIGNATURE, Fields, Model, Output, Spec
 from workbench.scenario.schema import Section

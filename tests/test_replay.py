@@ -9,7 +9,7 @@ import pytest
 
 from ros2_imu import IMU_MSGDEF
 from workbench.commands.main import main
-from workbench.scenario.config import scenario_from_dict
+from workbench.scenario import scenario_from_dict
 from workbench.errors import WorkbenchError
 from workbench.io.log import read_log
 from workbench.studies.replay import load_imu, replay_run_log

@@ -9,7 +9,7 @@ from typing import Literal
 from workbench.components import (CONTROLLERS, SENSORS, STEP_SIGNATURE, Fields, Model, Output,
                                   Spec)
 from workbench.models.plant import simulate_siso
-from workbench.scenario.config import load_scenario, scenario_from_dict
+from workbench.scenario import load_scenario, scenario_from_dict
 from workbench.scenario.schema import Section
 from workbench.sim import bus as B
 from workbench.sim import simulate

@@ -10,7 +10,7 @@ import pytest
 
 from workbench.sim import bus as B
 from workbench.models import kinematics as kin
-from workbench.scenario.config import ConfigError, scenario_from_dict
+from workbench.scenario import ConfigError, scenario_from_dict
 from workbench.errors import WorkbenchError
 from workbench.sensors import drive
 from workbench.sensors._imu import FLICKER_FLOOR, GM_ALLAN_PEAK, GM_ALLAN_PEAK_TAU
@@ -404,7 +404,7 @@ def test_build_errors_name_the_key(section, fragment):
 
 def test_ahrs_noise_drift_bias_and_latency():
     """The AHRS output: truth delayed by the latency, plus bias, plus noise of the stated σ."""
-    from workbench.scenario.config import scenario_from_dict
+    from workbench.scenario import scenario_from_dict
 
     base = {"duration_s": 60.0, "vehicle": {"profile": "ship", "heave_amp_m": 0.0}}
     exact = dict(base, sensors={"att": {"type": "ahrs", "rate_hz": 100.0, "latency_s": 0.03,

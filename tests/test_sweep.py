@@ -119,7 +119,7 @@ def wait_rows(path, n, proc, timeout=120):
 
 
 def test_dask_sweep_gives_the_local_table_and_the_direct_runs(cluster, tmp_path, capsys):
-    from workbench.scenario.config import load_scenario
+    from workbench.scenario import load_scenario
     from workbench.sim import simulate
 
     local = sweep_json(capsys, *GRID, *SHORT, "--seeds", "2", "--workers", "2", "--out",

@@ -6,7 +6,7 @@ import numba as nb
 import numpy as np
 
 from workbench.sim import bus as B
-from workbench.scenario.config import scenario_from_dict
+from workbench.scenario import scenario_from_dict
 import pytest
 
 from workbench.components import CONTROLLERS, STEP_SIGNATURE, Fields, Input, Model, Output, Spec

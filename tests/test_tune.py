@@ -29,7 +29,7 @@ def trials(report):
 
 
 def test_seeded_tune_is_reproducible_and_continues(tmp_path, capsys):
-    from workbench.scenario.config import load_scenario
+    from workbench.scenario import load_scenario
     from workbench.sim import simulate
 
     a = tune(capsys, tmp_path / "a", "--trials", "6")

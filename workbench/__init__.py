@@ -22,7 +22,7 @@ except PackageNotFoundError:  # running from a source tree that is not installed
 AXES = ("azimuth", "cross_level", "elevation")
 """Axis order used everywhere: index 0, 1, 2."""
 
-_LAZY = {"load_scenario": "workbench.scenario.config", "simulate": "workbench.sim",
+_LAZY = {"load_scenario": "workbench.scenario", "simulate": "workbench.sim",
          "simulate_siso": "workbench.models.plant"}
 
 

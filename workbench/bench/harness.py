@@ -253,7 +253,7 @@ def _bench_logging(ctx: Context) -> list[Result]:
     import tomllib
     from pathlib import Path
 
-    from workbench.scenario.config import scenario_from_dict
+    from workbench.scenario import scenario_from_dict
     from workbench.sim import simulate
 
     from workbench.scenario import shipped
@@ -335,7 +335,7 @@ def _bench_closed_loop(ctx: Context) -> list[Result]:
     from pathlib import Path
 
     from workbench.bench import baseline
-    from workbench.scenario.config import load_scenario
+    from workbench.scenario import load_scenario
     from workbench.sim import simulate
 
     from workbench.scenario import shipped

@@ -99,7 +99,7 @@ def write_junit(checks: list[Check], path: Path) -> None:
 
 def main(scenarios, baseline=None, update_baseline=False, junit=None, sets=()) -> int:
     """CLI body of ``workbench check``."""
-    from workbench.scenario.config import load_scenario
+    from workbench.scenario import load_scenario
     from workbench.sim import simulate
 
     if update_baseline and not baseline:

@@ -227,7 +227,7 @@ def main(scenario_path, axis=None, plot=None, sets=(), as_json=False) -> int:
     as_json : bool
         Print JSON instead of the table.
     """
-    from workbench.scenario.config import load_scenario
+    from workbench.scenario import load_scenario
 
     scenario = load_scenario(scenario_path, list(sets or ()))
     result = analyse(scenario, parse_axis(axis))

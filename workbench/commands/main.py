@@ -46,7 +46,7 @@ def _cmd_bench(args):
 
 
 def _scenario_from_args(args):
-    from workbench.scenario.config import load_scenario
+    from workbench.scenario import load_scenario
 
     overrides = list(args.set or [])
     if getattr(args, "duration", None) is not None:

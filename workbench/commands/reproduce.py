@@ -21,7 +21,7 @@ from workbench.errors import WorkbenchError
 
 def main(log_path, sets=(), out=None) -> int:
     """CLI body of ``workbench reproduce``; exit 1 when an unchanged rerun differs."""
-    from workbench.scenario.config import scenario_from_dict
+    from workbench.scenario import scenario_from_dict
     from workbench.io.log import read_log
     from workbench.io.log.runlog import package_versions
     from workbench.sim import simulate

@@ -93,7 +93,7 @@ def _dh(log):
     if not text:
         return None
     try:
-        from workbench.scenario.config import scenario_from_dict
+        from workbench.scenario import scenario_from_dict
         from workbench.sim.build import build_plant
 
         return build_plant(scenario_from_dict(tomllib.loads(text)).config).dh

@@ -62,7 +62,7 @@ def with_component(data: dict, slot: str, name: str) -> dict:
     name : str
         A registered type, or ``"none"`` to remove the section.
     """
-    from workbench.scenario.config import switch_component
+    from workbench.scenario import switch_component
 
     data = copy.deepcopy(data)
     if name == "none":
@@ -98,7 +98,7 @@ def scenarios(scenario_path, estimators, controllers, sets=()):
     of runs. ``sets`` (``key.path=value``) apply to the scenario file first; they must be valid
     for it (the base is validated too) and then follow the section-swapping rule above.
     """
-    from workbench.scenario.config import Scenario, apply_overrides, read_toml, validate
+    from workbench.scenario import Scenario, apply_overrides, read_toml, validate
 
     path = Path(scenario_path)
     base = apply_overrides(read_toml(path), sets)

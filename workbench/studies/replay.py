@@ -198,7 +198,7 @@ def replay_run_log(path, names, sets=(), *, recover: bool = False, log=None) -> 
     ``log``: an already read :class:`~workbench.io.log.Log` of ``path``."""
     import tomllib
 
-    from workbench.scenario.config import scenario_from_dict, switch_component
+    from workbench.scenario import scenario_from_dict, switch_component
     from workbench.scoring.kpi import estimate_kpis
     from workbench.io.log import read_log
     from workbench.scoring.estimates import estimate_errors
@@ -345,7 +345,7 @@ def main(path, estimators, fmt=None, as_json=False, sets=(), recover=False) -> i
 
 def _parse_sets(sets):
     """``--set name=value`` → estimator parameter overrides (floats)."""
-    from workbench.scenario.config import parse_override
+    from workbench.scenario import parse_override
 
     params = {}
     for text in sets or ():

@@ -172,7 +172,7 @@ def validate_points(scenario_path, sets, keys, points):
 
     Raises a one-line :class:`WorkbenchError` naming the point's overrides and the key at fault.
     """
-    from workbench.scenario.config import apply_overrides, read_toml, validate
+    from workbench.scenario import apply_overrides, read_toml, validate
 
     path = Path(scenario_path)
     base = apply_overrides(read_toml(path), sets)
@@ -260,7 +260,7 @@ def evaluate_task(scenario_path: str, runs, dry: bool = False) -> dict:
     if dry:
         return {"rows": [(p, s, "ok", "", {}) for p, s, _ in runs],
                 "seconds": time.perf_counter() - t0}
-    from workbench.scenario.config import load_scenario
+    from workbench.scenario import load_scenario
 
     rows = [None] * len(runs)
     built = []

@@ -43,7 +43,7 @@ DEFAULT_POINT = -1
 
 def _validate(scenario_path, sets, ranges):
     """The scenario with ``sets``, and each range's ends, validate; returns (name, base seed)."""
-    from workbench.scenario.config import Scenario, apply_overrides, read_toml, validate
+    from workbench.scenario import Scenario, apply_overrides, read_toml, validate
 
     path = Path(scenario_path)
     base = apply_overrides(read_toml(path), sets)

@@ -1,0 +1,141 @@
+"""The fixed sections of a scenario file, and where its component sections are.
+
+The fixed sections (``[antenna]``, ``[site]``, ``[rates]`` …) are declared here; the vehicle's
+next to its model (:mod:`workbench.models.vehicle`), the components' next to their code (found
+through the registries of :mod:`workbench.components.registry`). :func:`component_registry` says
+which registry a section path belongs to: the one rule for ``[controller]``, ``[sensors.<name>]``
+and the like, used by the overrides and by the error messages.
+"""
+
+from __future__ import annotations
+
+from typing import Annotated, Literal, Optional
+
+import numpy as np
+from pydantic import Field, model_validator
+
+from workbench.components.registry import CONTROLLERS, ESTIMATORS, SENSORS, TRACKERS
+from workbench.scenario.schema import NonNegative, Positive, Section
+
+PerAxis = tuple[float, float, float]
+"""Three values: azimuth, cross-level, elevation."""
+
+
+class Antenna(Section):
+    """The 3-axis antenna: axis dynamics (paper eq. 2), friction law, limits and kinematics.
+
+    ``mechanism = "paper_tab1"`` derives the SISO inertias from the rigid bodies of the paper's
+    Tab. 1; ``inertia_kg_m2`` given explicitly overrides them (e.g. a measured antenna).
+    """
+
+    mechanism: Literal["paper_tab1"] = "paper_tab1"
+    inertia_kg_m2: Optional[tuple[Positive, Positive, Positive]] = None
+    damping_nms: tuple[NonNegative, NonNegative, NonNegative] = (0.2, 0.2, 0.2)
+    coulomb_nm: tuple[NonNegative, NonNegative, NonNegative] = (10.0, 10.0, 10.0)
+    static_friction_nm: Optional[tuple[NonNegative, NonNegative, NonNegative]] = None
+    friction: Literal["stick-slip", "sign", "tanh", "stribeck"] = "stick-slip"
+    friction_width_rad_s: Positive = 1e-3
+    torque_limit_nm: Optional[tuple[Positive, Positive, Positive]] = None  # None: unlimited
+    base_coupling: bool = True
+    d1_m: float = 0.4
+    boresight: tuple[float, float, float] = (0.0, 0.0, 1.0)
+    initial_deg: PerAxis = (0.0, 0.0, 0.0)
+    start_on_target: bool = False  # start pointed at the satellite (inverse kinematics at t=0)
+    keyhole_elevation_deg: Annotated[float, Field(gt=45, le=90)] = 80.0
+    max_rate_deg_s: Positive = 3600.0  # an axis faster than this has diverged: the run stops
+
+    @model_validator(mode="after")
+    def _friction_levels(self):
+        if self.static_friction_nm is not None and any(
+                s < c for s, c in zip(self.static_friction_nm, self.coulomb_nm)):
+            raise ValueError("static_friction_nm must be >= coulomb_nm on every axis")
+        if self.friction == "stribeck" and self.static_friction_nm is None:
+            raise ValueError("friction 'stribeck' needs static_friction_nm")
+        if not np.linalg.norm(self.boresight) > 0:
+            raise ValueError("boresight must be a non-zero vector")
+        return self
+
+
+class Site(Section):
+    """Where the vehicle is (geodetic, WGS-84)."""
+
+    latitude_deg: Annotated[float, Field(ge=-90, le=90)] = 0.0
+    longitude_deg: Annotated[float, Field(ge=-180, le=360)] = 0.0
+    altitude_m: float = 0.0
+
+
+class Satellite(Section):
+    """The geostationary satellite tracked."""
+
+    longitude_deg: Annotated[float, Field(ge=-180, le=360)] = 0.0
+
+
+class Rates(Section):
+    """The time base: the plant step; every other rate is a whole fraction of it."""
+
+    plant_hz: Annotated[float, Field(gt=0, le=1e6)] = 1000.0
+
+
+class Input(Section):
+    """Open-loop torque added to the controller output (alone, it drives the plant).
+
+    ``harmonic``: ``amplitude_nm·sin(2π·frequency_hz·t + phase)``; ``step``: ``amplitude_nm`` from
+    ``start_s``; ``chirp``: linear sweep ``frequency_hz`` → ``end_frequency_hz`` over the run;
+    ``recorded``: CSV ``t,tau_azimuth,tau_cross_level,tau_elevation`` (s, N·m), held between samples.
+    """
+
+    kind: Literal["none", "harmonic", "step", "chirp", "recorded"] = "none"
+    amplitude_nm: PerAxis = (0.0, 0.0, 0.0)
+    frequency_hz: NonNegative = 0.0
+    end_frequency_hz: NonNegative = 0.0
+    phase_deg: PerAxis = (0.0, 0.0, 0.0)
+    start_s: NonNegative = 0.0
+    file: Optional[str] = None
+
+    @model_validator(mode="after")
+    def _needs_file(self):
+        if self.kind == "recorded" and not self.file:
+            raise ValueError("kind 'recorded' needs file")
+        return self
+
+
+class Log(Section):
+    """What is written to the MCAP log (``workbench run --no-log`` skips it)."""
+
+    rate_hz: Optional[Positive] = None  # signals; default: the plant rate up to 1 kHz, else 1 kHz
+    frames_rate_hz: Positive = 100.0  # the 3D frame tree (/tf) for viewers; at most rate_hz
+
+
+class Scoring(Section):
+    """How the KPIs split a run: acquisition ends once the error has stayed within
+    ``acquisition_deg`` for ``acquisition_hold_s``; tracking-phase KPIs start there."""
+
+    acquisition_deg: Positive = 0.2
+    acquisition_hold_s: Positive = 1.0
+
+
+class Compliance(Section):
+    """The terminal's transmit-mute logic (47 CFR 25.222: mute within 100 ms above 0.5°)."""
+
+    mute_threshold_deg: Positive = 0.5
+    mute_delay_s: NonNegative = 0.05
+    resume_deg: Positive = 0.2
+    resume_dwell_s: NonNegative = 0.0
+
+
+class Requirements(Section):
+    """KPI limits that ``workbench check`` enforces (a missing key is not checked)."""
+
+    pointing_error_rms_deg: Optional[Positive] = None
+    pointing_error_p95_deg: Optional[Positive] = None
+    pointing_error_max_deg: Optional[Positive] = None
+    time_within_0_2deg_fraction: Optional[Annotated[float, Field(ge=0, le=1)]] = None
+
+
+def component_registry(path):
+    """The registry whose component section ``path`` points into, if any."""
+    if not path:
+        return None
+    if path[0] in ("sensors", "estimators"):
+        return (SENSORS if path[0] == "sensors" else ESTIMATORS) if len(path) >= 2 else None
+    return {"estimator": ESTIMATORS, "tracking": TRACKERS, "controller": CONTROLLERS}.get(path[0])
