@@ -1,7 +1,9 @@
 """SATCOM-on-the-move antenna workbench.
 
 A fast 3×SISO antenna plant with DH kinematics (after the paper in ``shared/reference``), a MuJoCo
-multibody reference, and the tools around them. Heavy libraries are imported lazily so that the
+multibody reference, and the tools around them. ``import workbench as wb`` gives the Python API
+(:mod:`workbench.api`): ``wb.load``, ``wb.simulate``, ``wb.matrix``, ``wb.compare_estimators``,
+``wb.sweep``, ``wb.design``, ``wb.register``. Heavy libraries are imported lazily so that the
 command line answers quickly.
 """
 
@@ -22,12 +24,14 @@ except PackageNotFoundError:  # running from a source tree that is not installed
 AXES = ("azimuth", "cross_level", "elevation")
 """Axis order used everywhere: index 0, 1, 2."""
 
-_LAZY = {"load_scenario": "workbench.scenario", "simulate": "workbench.sim",
+_API = ("load", "simulate", "matrix", "compare_estimators", "sweep", "design", "register")
+_LAZY = {**{name: "workbench.api" for name in _API}, "load_scenario": "workbench.scenario",
          "simulate_siso": "workbench.models.plant"}
+__all__ = ["AXES", "__version__", *_API, "load_scenario", "simulate_siso"]
 
 
 def __getattr__(name):
-    """``workbench.load_scenario`` / ``workbench.simulate`` without importing numba up front."""
+    """``workbench.simulate`` and the rest of the API without importing numba up front."""
     if name in _LAZY:
         import importlib
 

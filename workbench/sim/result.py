@@ -36,6 +36,43 @@ class Result:
     columns: dict = field(default_factory=dict)  # slot name → column names
     units: dict = field(default_factory=dict)  # slot name → unit
 
+    def to_frame(self, signals=None):
+        """The signals as a :class:`pandas.DataFrame`: index ``t`` [s], one column per bus entry
+        named ``<signal>.<column>`` (``q.azimuth``, ``sensors.gyro.x``, ``estimator.angle_azimuth``;
+        a one-column signal by its name alone, ``pointing_error``), plus ``transmit``. SI units;
+        ``df.attrs["units"]`` maps every column to its unit.
+
+        ``signals``: the names to include (default all but the chain matrices of the loop block,
+        ``r_vehicle_dish`` and ``joint_axes``). Needs a run made with ``keep=True``.
+        """
+        import pandas as pd
+
+        if self.t.size == 0 and not self.signals.get("time", np.empty(0)).size:
+            raise ValueError("no signals kept: simulate(..., keep=True) keeps them")
+        names = [n for n in self.signals if n != "time" and
+                 n not in ("r_vehicle_dish", "joint_axes")] if signals is None else list(signals)
+        data, units = {}, {}
+        for name in names:
+            values, cols = self.signals[name], self.columns.get(name) or [
+                str(j) for j in range(self.signals[name].shape[1])]
+            for j, col in enumerate(cols):
+                key = name if len(cols) == 1 else f"{name}.{col}"
+                data[key] = values[:, j]
+                units[key] = self.units.get(name, "")
+        if signals is None and self.transmit is not None and self.transmit.size == self.t.size:
+            data["transmit"], units["transmit"] = self.transmit, "1 on, 0 muted"
+        frame = pd.DataFrame(data, index=pd.Index(self.t, name="t"))
+        frame.attrs["units"] = units
+        return frame
+
+    def plot(self, path=None):
+        """The usual figures of a run (pointing error with the 0.2° / 0.5° limits, joint angles
+        against the reference, torques, estimate errors) as one matplotlib figure; saved as a PNG
+        when ``path`` is given. Needs a run made with ``keep=True``."""
+        from workbench.io.plots import run_figure
+
+        return run_figure(self, path)
+
 
 def make_result(parts, layout, kpis, log, wall, keep, los, dh, stages=()) -> Result:
     """The :class:`Result` of a run from its kept record parts."""

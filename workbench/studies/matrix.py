@@ -20,12 +20,13 @@ from __future__ import annotations
 
 import copy
 import sys
+import warnings
 from pathlib import Path
 
 import numpy as np
 
 from workbench import AXES
-from workbench.errors import WorkbenchError
+from workbench.errors import UnusedSignalWarning, WorkbenchError
 
 SLOTS = ("estimator", "controller")
 
@@ -125,8 +126,10 @@ def run_matrix(combos, seeds: int = 1, progress=None) -> dict:
             seed = scenario.config.seed + n
             if progress:
                 progress(f"[{m * seeds + n + 1}/{total}] {e} / {c}, seed {seed}")
-            runs.append(dict(simulate(scenario.with_overrides([f"seed={seed}"]), None,
-                                      keep=False).kpis))
+            with warnings.catch_warnings():  # every combination keeps every sensor
+                warnings.simplefilter("ignore", UnusedSignalWarning)
+                runs.append(dict(simulate(scenario.with_overrides([f"seed={seed}"]), None,
+                                          keep=False).kpis))
         out[(e, c)] = runs
     return out
 

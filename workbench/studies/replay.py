@@ -20,6 +20,7 @@ over the marked samples with a finite reference.
 from __future__ import annotations
 
 import time
+import warnings
 from pathlib import Path
 
 import numba as nb
@@ -27,7 +28,7 @@ import numpy as np
 
 import workbench._numba_cache  # noqa: F401  (before any @njit: cross-file stale-cache safety)
 from workbench.sim import bus as B
-from workbench.errors import WorkbenchError, read_user_file
+from workbench.errors import UnusedSignalWarning, WorkbenchError, read_user_file
 
 FORMATS = ("csv", "ros2", "workbench")
 
@@ -234,7 +235,9 @@ def replay_run_log(path, names, sets=(), *, recover: bool = False, log=None) -> 
         d = dict(data)
         d["estimator"] = switch_component(data.get("estimator"), ["estimator"], name)
         scenario = scenario_from_dict(d, data.get("name", "log"), [f"estimator.{x}" for x in sets or ()])
-        _, layout, _, stages = build_stages(scenario)
+        with warnings.catch_warnings():  # every estimator gets every sensor: some read none
+            warnings.simplefilter("ignore", UnusedSignalWarning)
+            _, layout, _, stages = build_stages(scenario)
         est = next(st for st in stages if st.name == "estimator")
         rows = np.zeros((len(t), layout.size))
         rows[:, B.TIME] = t * 1e-9
