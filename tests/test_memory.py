@@ -4,7 +4,7 @@ inputs; extrapolated to one hour at 1 kHz with full logging it stays under 2 GiB
 
 from pathlib import Path
 
-from workbench.bench.harness import peak_rss_of_run
+from workbench.bench.memory import peak_rss_of_run
 
 ROOT = Path(__file__).resolve().parents[1]
 

@@ -3,6 +3,10 @@
 Default logging of a 1 kHz run is, per tick, one ``/tf`` FrameTransforms (5 frames, line of sight
 included) and one message on each of ``/joints``, ``/vehicle`` and ``/pointing``, written in batches
 as the runner feeds them, plus the static scene once.
+
+:func:`bench_logging` times the recorder alone on synthetic data (for
+:func:`workbench.io.log.bench_logging`); the ``logging_realtime_factor`` entry times whole runs of
+the ship scenario, logged and unlogged.
 """
 
 from __future__ import annotations
@@ -14,6 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from workbench import AXES
+from workbench.bench.harness import Context, Result, entry, median_time, with_target
 from workbench.models.kinematics import line_of_sight_world
 
 
@@ -74,3 +79,39 @@ def bench_logging(ticks: int = 60_000, rate_hz: float = 1000.0, batch: int = 500
         with Recorder(Path(d) / "bench.mcap") as rec:
             write_default(rec, run, batch)
         return time.perf_counter() - start
+
+
+@entry("logging_realtime_factor", "60 s of ship_tracking at 1 kHz: default MCAP logging vs none")
+def _bench_logging(ctx: Context) -> list[Result]:
+    """Real-time factor of a logged run, with the same run unlogged as the baseline.
+
+    The target's workload is the ship scenario's plant, vehicle and kinematics open loop (the
+    standard topics: joints, vehicle, pointing, frames); the full closed loop, which adds a topic
+    per sensor, estimator, tracker and controller, is reported beside it.
+    """
+    import tomllib
+
+    from workbench.scenario import scenario_from_dict, shipped
+    from workbench.sim import simulate
+
+    data = tomllib.loads(shipped("ship_tracking").read_text())
+    data["duration_s"] = 60.0
+    open_loop = {k: v for k, v in data.items()
+                 if k not in ("sensors", "estimator", "tracking", "controller")}
+    open_loop["antenna"] = dict(data["antenna"], start_on_target=True)
+    reps = 2 if ctx.quick else 5
+    results = []
+    for label, d in (("", open_loop), ("closed_loop_", data)):
+        scenario = scenario_from_dict(d, "ship_tracking")
+        with tempfile.TemporaryDirectory(prefix="wb-bench-") as tmp:
+            log = Path(tmp) / "run.mcap"
+            logged = median_time(lambda: simulate(scenario, log, keep=False, overwrite=True),
+                                 reps)
+            size = log.stat().st_size
+        bare = median_time(lambda: simulate(scenario, None, keep=False), reps)
+        base = Result(f"{label}run_no_log_realtime_factor", 60.0 / bare, "x")
+        res = Result(f"{label}logging_realtime_factor", 60.0 / logged, "x", base.name,
+                     bare / logged)
+        results += [base, with_target(res, ">=", 100.0) if not label else res,
+                    Result(f"{label}log_size_mb_per_min", size / 1e6, "MB/min")]
+    return results

@@ -1,4 +1,4 @@
-"""Benchmark figures of ``workbench sweep`` (for :mod:`workbench.bench` to report).
+"""Benchmark figures of ``workbench sweep`` and the ``sweep`` entry of ``workbench bench``.
 
 Each function returns a plain dict of figures and is cheap in ``quick`` mode:
 
@@ -19,6 +19,7 @@ import tempfile
 import time
 from pathlib import Path
 
+from workbench.bench.harness import Context, Result, entry, with_target
 from workbench.scenario import shipped
 
 SHIP = shipped("ship_tracking")
@@ -138,6 +139,35 @@ def task_overhead(quick: bool = False, workers: int = 2) -> dict:
         out["dask"] = _overhead(pool, tasks)
     out["dask_over_local_empty_task"] = out["dask"]["empty_task_ms"] / out["local"]["empty_task_ms"]
     return out
+
+
+@entry("sweep", "10 000 closed-loop 20 s runs on local workers; Dask 2 vs 1 workers; task "
+       "overhead")
+def _bench_sweep(ctx: Context) -> list[Result]:
+    """The figures of this module: the whole sweep as a user runs it (pool start-up and
+    validation included; quick: 200 runs), a Dask ``LocalCluster`` on 127.0.0.1 of 1 and of 2
+    workers (warmed up), and what a task costs besides its runs, local processes vs Dask."""
+    thr = sweep_throughput(n=200 if ctx.quick else 10_000)
+    dsk = dask_scaling(n=80 if ctx.quick else 800)
+    ovh = task_overhead(quick=ctx.quick)
+    n = thr["runs"]
+    res = [Result(f"sweep_{n}_runs_of_20s_wall", thr["seconds"], "s"),
+           Result("sweep_runs_per_s", thr["runs_per_s"], "runs/s"),
+           Result("dask_1_worker_runs_per_s", dsk["workers_1"]["runs_per_s"], "runs/s"),
+           Result("dask_2_workers_runs_per_s", dsk["workers_2"]["runs_per_s"], "runs/s",
+                  "dask_1_worker_runs_per_s", dsk["ratio"]),
+           with_target(Result("dask_2_vs_1_worker_speedup", dsk["ratio"], "x",
+                              "dask_1_worker_runs_per_s", dsk["ratio"]), ">=", 1.7),
+           Result("task_overhead_local_empty_task", ovh["local"]["empty_task_ms"] / 1e3, "s"),
+           Result("task_overhead_dask_empty_task", ovh["dask"]["empty_task_ms"] / 1e3, "s",
+                  "task_overhead_local_empty_task", ovh["dask_over_local_empty_task"]),
+           Result(f"task_overhead_local_per_point_batch_{BATCHED}",
+                  ovh["local"][f"empty_point_ms_batch_{BATCHED}"] / 1e3, "s"),
+           Result(f"task_overhead_dask_per_point_batch_{BATCHED}",
+                  ovh["dask"][f"empty_point_ms_batch_{BATCHED}"] / 1e3, "s")]
+    if n >= 10_000:
+        with_target(res[0], "<=", 120.0)
+    return res
 
 
 def run_all(quick: bool = False) -> dict:

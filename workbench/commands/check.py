@@ -7,6 +7,9 @@ than its baseline by more than the tolerance fails. Exit status 1 on any failure
 
 Baseline file: ``{"tolerance": {"default": 0.1, "<kpi>": …}, "scenarios": {name: {kpi: value}}}``
 (relative tolerances; ``--update-baseline`` writes the current figures).
+
+:func:`main` is the command's body (:func:`command` passes it the parsed options); the checks and
+the JUnit writer serve this command alone.
 """
 
 from __future__ import annotations
@@ -16,7 +19,30 @@ import math
 from dataclasses import dataclass
 from pathlib import Path
 
+from workbench.commands._options import options
 from workbench.errors import WorkbenchError
+
+
+def add_parser(subparsers):
+    """Register ``check`` and its options."""
+    p = subparsers.add_parser("check", help="CI gate: scenario requirements and KPI baselines",
+                              description="Run each scenario (seeded), check its [requirements] "
+                              "and, with a baseline, flag any KPI worse than the baseline by more "
+                              "than its tolerance. Exit status 1 on any failure.")
+    p.add_argument("scenarios", nargs="+", metavar="SCENARIO", help="scenario TOML files")
+    p.add_argument("--baseline", metavar="FILE.json", help="KPI baseline to compare with")
+    p.add_argument("--update-baseline", action="store_true",
+                   help="write the current figures to --baseline instead of comparing")
+    p.add_argument("--junit", metavar="FILE.xml", help="also write a JUnit XML report")
+    options(p, sets=True)
+    p.set_defaults(func=command)
+    return p
+
+
+def command(args) -> int:
+    """Run the checks (see :func:`main`)."""
+    return main(args.scenarios, baseline=args.baseline, update_baseline=args.update_baseline,
+                junit=args.junit, sets=args.set or ())
 
 # KPIs where more is better; every other gated KPI is an error or a cost (less is better).
 HIGHER_IS_BETTER = ("time_within_0_2deg_fraction", "tx_fraction")

@@ -3,15 +3,37 @@
 Nothing is re-run: the KPIs come from each log's ``kpis`` metadata record (what the run computed
 when it finished) and the overlay plot from its ``/pointing`` topic (``error_deg``), so logs from
 different versions, scenarios or machines compare as they were recorded.
+
+:func:`main` is the command's body (:func:`command` passes it the parsed options); :func:`load`,
+:func:`format_table` and :func:`overlay_plot` serve this command alone. numpy and matplotlib are
+imported inside the functions because ``workbench --help`` imports this module to build its parser.
 """
 
 from __future__ import annotations
 
 from pathlib import Path
 
-import numpy as np
-
+from workbench.commands._options import options
 from workbench.errors import WorkbenchError
+
+
+def add_parser(subparsers):
+    """Register ``compare`` and its options."""
+    p = subparsers.add_parser("compare",
+                              help="KPI tables of existing logs side by side, error overlay",
+                              description="Print the KPI table of existing logs side by side "
+                              "and write an overlay plot of their pointing error.")
+    p.add_argument("logs", nargs="+", metavar="LOG", help="MCAP logs")
+    options(p, plot="overlay plot (default logs/compare-*.png)",
+            as_json="print the figures as JSON")
+    p.set_defaults(func=command)
+    return p
+
+
+def command(args) -> int:
+    """Compare the logs (see :func:`main`)."""
+    return main(args.logs, plot=args.plot, as_json=args.json)
+
 
 LIMITS_DEG = ((0.2, "0.2° (transmit limit)"), (0.5, "0.5° (must mute within 100 ms)"))
 
@@ -31,6 +53,8 @@ def load(path) -> dict:
         Missing file, not MCAP, or an MCAP file that is not a workbench run log (one line naming
         the file).
     """
+    import numpy as np
+
     from workbench.io.log import info, read_log
 
     p = Path(path)
@@ -86,6 +110,7 @@ def format_table(runs: list[dict]) -> str:
 def overlay_plot(runs: list[dict], path) -> Path:
     """Overlay of the pointing error of every log: linear (top) and logarithmic (bottom)."""
     import matplotlib
+    import numpy as np
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt

@@ -6,6 +6,10 @@ crossover of each loop, the closed-loop poles and bandwidth — all on the linea
 ``J θ̈ + b θ̇ = τ`` (Coulomb friction ignored) sampled at the controller rate with its latency
 (:mod:`controllers.design`, :mod:`controllers.report`). ``--plot FILE.png`` writes the loops'
 Bode diagrams and the closed-loop step responses; ``--json`` prints the same numbers as JSON.
+
+:func:`main` is the command's body (:func:`command` passes it the parsed options); the analysis
+and report helpers below serve this command alone. numpy is imported inside the functions because
+``workbench --help`` imports this module to build its parser.
 """
 
 from __future__ import annotations
@@ -13,10 +17,31 @@ from __future__ import annotations
 import json
 import math
 
-import numpy as np
-
 from workbench import AXES
+from workbench.commands._options import options
 from workbench.errors import WorkbenchError
+
+
+def add_parser(subparsers):
+    """Register ``design`` and its options."""
+    p = subparsers.add_parser("design",
+                              help="controller design report: gains, margins, poles, plots",
+                              description="Design (or check) the scenario's controller on the "
+                              "axis model J s² + b s (viscous friction kept, Coulomb ignored), "
+                              "sampled with its rate and latency: print gains, gain and phase "
+                              "margins, crossover, closed-loop poles and bandwidth, and write "
+                              "Bode / step-response plots.")
+    p.add_argument("scenario", help="scenario TOML file with a [controller] section")
+    p.add_argument("--axis", metavar="AXIS", help="az | xl | el (or the full name); default all")
+    options(p, sets=True, plot="Bode and step-response plot", as_json="print the report as JSON")
+    p.set_defaults(func=command)
+    return p
+
+
+def command(args) -> int:
+    """Print (and plot) the design report (see :func:`main`)."""
+    return main(args.scenario, axis=args.axis, plot=args.plot, sets=args.set or (),
+                as_json=args.json)
 
 _AXIS_NAMES = {"az": 0, "azimuth": 0, "0": 0, "xl": 1, "cross_level": 1, "cross-level": 1,
                "crosslevel": 1, "1": 1, "el": 2, "elevation": 2, "2": 2}
@@ -69,6 +94,8 @@ def analyse(scenario, axes=(0, 1, 2)) -> dict:
 
 
 def _plain(v):
+    import numpy as np
+
     if isinstance(v, (list, tuple)):
         return [_plain(x) for x in v]
     if isinstance(v, (np.floating, np.integer)):
@@ -86,6 +113,8 @@ def _fmt(x: float, unit: str = "", digits: int = 4) -> str:
 
 def _poles_text(report) -> list[str]:
     """Closed-loop poles, z plane and their s-plane equivalents ``ln(z)/T`` (Hz, ζ)."""
+    import numpy as np
+
     T = report.closed.dt
     lines = []
     for z in sorted(report.poles, key=lambda z: (-abs(z), z.imag)):
@@ -150,6 +179,8 @@ def to_json(result: dict) -> dict:
 
 
 def _finite(x):
+    import numpy as np
+
     if isinstance(x, dict):
         return {k: _finite(v) for k, v in x.items()}
     if isinstance(x, (list, tuple)):
@@ -163,6 +194,7 @@ def plot_report(result: dict, path) -> None:
     """Bode diagrams of the loops and closed-loop step responses, one column per axis."""
     import control as ct
     import matplotlib
+    import numpy as np
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -246,6 +278,8 @@ def main(scenario_path, axis=None, plot=None, sets=(), as_json=False) -> int:
 
 
 def _json_default(x):
+    import numpy as np
+
     if isinstance(x, (np.floating, np.integer)):
         return x.item()
     if isinstance(x, np.ndarray):

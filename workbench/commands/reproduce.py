@@ -5,22 +5,46 @@ The log's metadata carries the resolved scenario (TOML), the seed and the packag
 a difference in package versions is reported, since compiled maths may change between them); with
 ``--set`` it is the same disturbance and noise realisation with one thing changed — the "what if"
 of a logged run — and the KPIs of both are shown side by side.
+
+:func:`main` is the command's body (:func:`command` passes it the parsed options). numpy is
+imported inside it because ``workbench --help`` imports this module to build its parser.
 """
 
 from __future__ import annotations
 
 import json
 import tempfile
-import tomllib
 from pathlib import Path
 
-import numpy as np
-
+from workbench.commands._options import options
 from workbench.errors import WorkbenchError
+
+
+def add_parser(subparsers):
+    """Register ``reproduce`` and its options."""
+    p = subparsers.add_parser("reproduce", help="rerun a logged scenario from the log alone",
+                              description="Rebuild the scenario from a log's metadata and run it "
+                              "again: without --set the signals must be bit-identical (exit 1 "
+                              "otherwise); with --set, the same disturbance and noise with one "
+                              "thing changed.")
+    p.add_argument("log", help="MCAP log written by `workbench run`")
+    p.add_argument("--out", metavar="FILE", help="keep the rerun's log here")
+    options(p, sets=True)
+    p.set_defaults(func=command)
+    return p
+
+
+def command(args) -> int:
+    """Rerun the log's scenario (see :func:`main`)."""
+    return main(args.log, sets=args.set or (), out=args.out)
 
 
 def main(log_path, sets=(), out=None) -> int:
     """CLI body of ``workbench reproduce``; exit 1 when an unchanged rerun differs."""
+    import tomllib
+
+    import numpy as np
+
     from workbench.scenario import scenario_from_dict
     from workbench.io.log import read_log
     from workbench.io.log.runlog import package_versions

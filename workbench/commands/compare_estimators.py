@@ -1,0 +1,37 @@
+"""``workbench compare-estimators SCENARIO``: several estimators on one sensor realisation.
+
+Simulating the scenario per seed, running every estimator on the same samples, the error
+statistics and the overlay plot are :mod:`workbench.studies.compare_estimators`, which also prints
+the figures.
+"""
+
+from __future__ import annotations
+
+from workbench.commands._options import options
+
+
+def add_parser(subparsers):
+    """Register ``compare-estimators`` and its options."""
+    p = subparsers.add_parser("compare-estimators",
+                              help="several estimators on the same sensor data",
+                              description="Simulate a scenario (per seed) and run every "
+                              "estimator on the same sensor realisation; print angle RMSE / max "
+                              "/ bias per axis and the compute cost per sample, and write an "
+                              "overlay plot of the errors.")
+    p.add_argument("scenario", help="scenario TOML file with [sensors.*]")
+    p.add_argument("--estimator", action="append", required=True, metavar="NAME",
+                   help="estimator to compare (repeatable), e.g. kalman, complementary")
+    p.add_argument("--seeds", type=int, default=1, metavar="N",
+                   help="number of seeds (noise and motion realisations), mean ± std reported")
+    options(p, sets=True, plot="overlay plot (default logs/compare-*.png)",
+            as_json="print the figures as JSON")
+    p.set_defaults(func=command)
+    return p
+
+
+def command(args) -> int:
+    """Compare the estimators and print the figures."""
+    from workbench.studies.compare_estimators import main
+
+    return main(args.scenario, args.estimator, seeds=args.seeds, sets=args.set or (),
+                plot_path=args.plot, as_json=args.json)

@@ -1,0 +1,64 @@
+"""``workbench run SCENARIO``: simulate a scenario, stream its MCAP log, print the KPIs.
+
+The run itself is :func:`workbench.sim.simulate`; this module resolves the scenario from the file
+and the overrides, chooses the log path (``logs/<scenario>-<UTC time>.mcap`` unless ``--out`` or
+``--no-log``) and prints the KPI table or JSON.
+"""
+
+from __future__ import annotations
+
+from workbench.commands._options import options, positive_float, scenario_from_args
+
+
+def add_parser(subparsers):
+    """Register ``run`` and its options."""
+    p = subparsers.add_parser("run", help="run a scenario, write its MCAP log and print the KPIs",
+                              description="Run a scenario file: simulate, stream the MCAP log to "
+                              "logs/<scenario>-<UTC time>.mcap (or --out) and print the KPI "
+                              "table.")
+    p.add_argument("scenario", help="scenario TOML file (see scenarios/)")
+    options(p, sets=True)
+    p.add_argument("--duration", type=positive_float, metavar="S", help="override duration_s")
+    p.add_argument("--seed", type=int, metavar="N", help="override the seed")
+    p.add_argument("--out", metavar="FILE", help="log file to write (default under logs/)")
+    p.add_argument("--force", action="store_true", help="overwrite an existing --out file")
+    p.add_argument("--no-log", action="store_true", help="do not write a log")
+    p.add_argument("--json", action="store_true", help="print the KPIs (and log path) as JSON")
+    p.add_argument("--print-config", action="store_true",
+                   help="print the fully resolved scenario and exit")
+    p.set_defaults(func=command)
+    return p
+
+
+def command(args) -> int:
+    """Run the scenario (or print its resolved configuration) and print the KPIs."""
+    import json
+    from datetime import datetime, timezone
+    from pathlib import Path
+
+    from workbench.scoring.kpi import format_kpis
+    from workbench.sim import simulate
+
+    scenario = scenario_from_args(args)
+    if args.print_config:
+        print(scenario.resolved_toml(), end="")
+        return 0
+    log = None
+    if not args.no_log:
+        stamp = datetime.now(timezone.utc).strftime("%Y%m%dT%H%M%SZ")
+        log = Path(args.out) if args.out else Path("logs") / f"{scenario.name}-{stamp}.mcap"
+        log.parent.mkdir(parents=True, exist_ok=True)
+    result = simulate(scenario, log, keep=False, overwrite=args.force)
+    kpis = dict(result.kpis)
+    if args.json:
+        kpis["log"] = result.log
+        print(json.dumps(kpis, indent=2))
+    else:
+        cfg = scenario.config
+        print(f"{scenario.name}: {cfg.duration_s:g} s at {cfg.rates.plant_hz:g} Hz, seed "
+              f"{cfg.seed}, {result.wall_seconds:.2f} s wall "
+              f"({cfg.duration_s / result.wall_seconds:.0f}x real time)")
+        print(format_kpis(kpis))
+        if result.log:
+            print(f"log: {result.log}\nview it: workbench view {result.log}")
+    return 0
