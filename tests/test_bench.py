@@ -66,6 +66,15 @@ def test_cli_compare_exits_1_on_a_regression_and_0_otherwise(tmp_path, monkeypat
         bench._ENTRIES.pop("_test_entry")
 
 
+def test_every_entry_registers_in_the_report_order_from_its_area_module():
+    entries = bench.entries()
+    assert [(name, e.fn.__module__.rsplit(".", 1)[-1]) for name, e in entries.items()] == [
+        ("siso_vs_multibody", "plant"), ("batch_axis_steps_per_s", "plant"),
+        ("first_call", "plant"), ("logging_realtime_factor", "logging"),
+        ("estimators", "estimators"), ("closed_loop_realtime_factor", "loop"),
+        ("memory_1h_logged", "memory"), ("sweep", "sweep")]
+
+
 def test_compare_with_a_file_that_is_not_a_report_is_a_one_line_error(tmp_path, capsys):
     bad = tmp_path / "bad.json"
     bad.write_text("{not json")

@@ -47,6 +47,34 @@ def test_every_command_has_help():
         assert "usage: workbench" in out.stdout
 
 
+def test_each_command_is_a_module_of_its_name_in_help_order():
+    """``workbench.commands.<name>`` declares the parser of ``<name>`` and the function it calls."""
+    import importlib
+
+    names = ["validate", "run", "info", "view", "replay", "compare-estimators", "matrix",
+             "compare", "design", "check", "reproduce", "sweep", "tune", "bench"]
+    commands = build_parser()._subparsers._group_actions[0].choices
+    assert list(commands) == names
+    for name in names:
+        module = importlib.import_module(f"workbench.commands.{name.replace('-', '_')}")
+        assert commands[name].get_default("func") is module.command, name
+
+
+def test_the_library_never_imports_the_command_line():
+    """Only the command line (and ``python -m workbench``) depends on ``workbench.commands``."""
+    root = Path(__file__).resolve().parents[1]
+    offenders = []
+    for package in ("workbench", "estimators", "controllers"):
+        for path in (root / package).rglob("*.py"):
+            rel = path.relative_to(root).as_posix()
+            if rel.startswith("workbench/commands/") or rel == "workbench/__main__.py":
+                continue
+            text = path.read_text()
+            if "workbench.commands" in text or "from workbench import commands" in text:
+                offenders.append(rel)
+    assert offenders == []
+
+
 @pytest.mark.parametrize("args, fragment", [
     (["nonsense"], "invalid choice"),
     (["validate", "--duration", "-3"], "--duration"),
