@@ -6,8 +6,8 @@ import pytest
 
 from typing import Literal
 
-from workbench.components import (CONTROLLERS, SENSORS, STEP_SIGNATURE, Fields, Model, Output,
-                                  Spec)
+from workbench.components import (CONTROLLERS, SENSORS, STEP_SIGNATURE, Fields, Input, Model,
+                                  Output, Spec)
 from workbench.models.plant import simulate_siso
 from workbench.scenario import load_scenario, scenario_from_dict
 from workbench.scenario.schema import Section
@@ -234,3 +234,41 @@ def test_any_number_of_sensors_runs_and_each_has_its_topic(tmp_path):
     # the encoder reading is what both estimators were given: the same floor of the same angle
     np.testing.assert_array_equal(r.signals["sensors.encoder"],
                                   np.floor(r.q * 65536 / (2 * np.pi)) * 2 * np.pi / 65536)
+
+
+class PeekConfig(Section):
+    type: Literal["test-peek"] = "test-peek"
+    ideal: bool = False
+
+
+PEEK = Spec(inputs=(Input("angle", 3, "q"),), outputs=(Output("torque", signal="tau_cmd"),))
+
+
+PI = PEEK.I
+
+
+@nb.njit(STEP_SIGNATURE, cache=True)
+def _peek_step(f, i, s, bus, k):
+    for a in range(3):
+        bus[i[PI.torque] + a] = 0.0 * bus[i[PI.angle] + a]
+
+
+def _build_peek(cfg, ctx):
+    return Model(ideal="test: a controller on the true angles" if cfg.ideal else None)
+
+
+def test_only_sensors_read_the_truth_unless_an_ideal_mode_says_so(register, tmp_path):
+    """A controller wired to the true joint angles is refused; in an ideal-sensor mode it runs and
+    its log says which component reads the truth and why."""
+    from workbench.errors import WorkbenchError
+    from workbench.io.log import read_log
+
+    register(CONTROLLERS, "test-peek", PeekConfig, PEEK, _peek_step, _build_peek)
+    with pytest.raises(WorkbenchError, match=r"controller\.angle: controller 'test-peek' reads "
+                                             r"the truth \(q\)"):
+        simulate(scenario_from_dict(base(controller={"type": "test-peek"})), keep=False)
+    log = tmp_path / "ideal.mcap"
+    simulate(scenario_from_dict(base(controller={"type": "test-peek", "ideal": True})), log,
+             keep=False)
+    assert read_log(log).metadata["ideal"] == {"controller": "test: a controller on the true "
+                                                             "angles"}
