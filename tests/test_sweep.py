@@ -177,6 +177,26 @@ def test_tune_on_the_cluster(cluster, tmp_path, capsys):
     assert len(study.trials) == 4 and report["complete"] == 4
 
 
+def test_dask_workers_load_the_components_file_of_the_sweep(cluster, tmp_path):
+    from test_sweep_components import (CONTROLLER, GRID, REGISTER,
+                                       assert_rows_are_the_direct_runs, scenario_file)
+
+    from workbench.components.registry import CONTROLLERS, load_module_file
+    from workbench.studies.sweep import run_sweep
+
+    name = "sweep-dask-file-torque"
+    code = tmp_path / "dask_file_torque.py"
+    code.write_text(CONTROLLER.format(name=name) + REGISTER.format(name=name))
+    try:
+        load_module_file(code)
+        path = scenario_file(tmp_path, name)
+        res = run_sweep(path, grids=GRID, scheduler=cluster.address, out=tmp_path / "out",
+                        progress=False)
+        assert_rows_are_the_direct_runs(res, path)  # the workers are processes of their own
+    finally:
+        CONTROLLERS.unregister(name)
+
+
 def test_a_killed_dask_worker_costs_a_retry_not_the_sweep(cluster, tmp_path):
     victim = start_worker(cluster.address, cluster.tmp, "victim")
     try:

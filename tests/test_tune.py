@@ -117,3 +117,25 @@ def test_sigterm_keeps_the_study_and_exits_143(tmp_path):
     assert proc.returncode == 143, err
     assert "interrupted (SIGTERM)" in err
     assert count("COMPLETE") >= 4 and count("RUNNING") == 0  # nothing left half-done
+
+
+def test_tune_workers_load_the_components_file(tmp_path, capsys):
+    from test_sweep_components import CONTROLLER, REGISTER, direct_kpis, scenario_file
+
+    from workbench.components.registry import CONTROLLERS, load_module_file
+
+    name = "tune-file-torque"
+    code = tmp_path / "tune_file_torque.py"
+    code.write_text(CONTROLLER.format(name=name) + REGISTER.format(name=name))
+    try:
+        load_module_file(code)
+        path = scenario_file(tmp_path, name)
+        assert main(["tune", str(path), "--param", "controller.torque_nm=0.05:0.5", "--trials",
+                     "3", "--seed", "1", "--workers", "2", "--out", str(tmp_path / "out"),
+                     "--json", "--no-progress"]) == 0
+        report = json.loads(capsys.readouterr().out)
+        assert report["complete"] == 3 and report["failed"] == 0
+        best = report["best_params"]["controller.torque_nm"]
+        assert report["best"] == direct_kpis(path, repr(best))["pointing_error_p95_deg"]
+    finally:
+        CONTROLLERS.unregister(name)

@@ -3,8 +3,9 @@
 Each trial is a point of ``--param key.path=lo:hi[:log]`` values (``--set``-style overrides)
 run for ``--seeds`` seeds; its value is the mean ``--objective`` KPI. Trials are asked in
 batches (``study.ask``), evaluated in parallel through the same executor as ``workbench sweep``
-(:mod:`workbench.sweep`: local processes or a Dask cluster) and told back in trial order, so a
-study with a fixed ``--seed`` is reproducible whatever order the workers finish in. A trial whose
+(:mod:`workbench.studies.sweep.executor`: local processes or a Dask cluster, whose workers load
+the components this process loaded) and told back in trial order, so a study with a fixed
+``--seed`` is reproducible whatever order the workers finish in. A trial whose
 run raises (e.g. an infeasible design) or whose KPI is missing / not finite is told ``FAIL``.
 
 The study lives in ``--storage`` (default ``sqlite:///<out>/study.db``): running the same command
@@ -27,6 +28,7 @@ from workbench.errors import Terminated, WorkbenchError, check_stop, interruptib
 from workbench.studies.sweep import (
     CONNECT_TIMEOUT_S,
     Run,
+    error_text,
     evaluate_task,
     format_value,
     kpi_checker,
@@ -139,7 +141,7 @@ def _evaluate(pool, scenario_path, sets, points, seeds, base_seed):
     for i, result, error in run_tasks(pool, evaluate_task, args):
         if error is not None:
             for r in tasks[i]:
-                out[r.point].append(("failed", f"{type(error).__name__}: {error}", {}))
+                out[r.point].append(("failed", error_text(error), {}))
         else:
             for p, _s, status, err, kpis in result["rows"]:
                 out[p].append((status, err, kpis))
