@@ -230,3 +230,55 @@ def lqg_reports(model: AxisModel, d: LqgDesign, observer: bool) -> list[LoopRepo
         closed = ct.interconnect([P, Kc], inputs="r", outputs="theta", check_unused=False)
         reports.append(loop_report("lqg", L, closed))
     return reports
+
+
+def design_report(scenario, axes=None) -> dict:
+    """The design report of a scenario's controller (behind ``workbench design`` and
+    ``wb.design``): ``{"scenario", "controller", "rate_hz", "latency_s", "axes": {name: …}}``; each
+    axis carries the plant figures, its gains and its :class:`LoopReport` objects
+    (``"reports"``), whose ``loop`` and ``closed`` are python-control systems. ``axes``: indices
+    (default all three)."""
+    import importlib
+
+    from controllers.common import DesignContext
+    from workbench import AXES
+    from workbench.components import CONTROLLERS
+    from workbench.errors import WorkbenchError
+    from workbench.sim.build import build_plant
+
+    axes = (0, 1, 2) if axes is None else axes
+
+    cfg = scenario.config
+    ctrl = cfg.controller
+    if ctrl is None:
+        raise WorkbenchError(f"{scenario.path or scenario.name}: no [controller] section to "
+                             f"design")
+    reports = {c.name: getattr(importlib.import_module(c.module), "report", None)
+               for c in CONTROLLERS.components()}
+    report = reports.get(ctrl.type)
+    if report is None:
+        known = ", ".join(n for n, r in reports.items() if r is not None)
+        raise WorkbenchError(f"controller {ctrl.type!r} has no design report (known: {known})")
+    plant = build_plant(cfg)
+    ctx = DesignContext(plant, 1.0 / cfg.rates.plant_hz, cfg.rates.plant_hz)
+    per_axis = report(ctrl, ctx)
+    out = {"scenario": scenario.name, "controller": ctrl.type, "rate_hz": ctrl.rate_hz,
+           "latency_s": ctrl.latency_s, "axes": {}}
+    for a in axes:
+        gains, reports = per_axis[a]
+        p = plant.params[a]
+        out["axes"][AXES[a]] = {"J_kg_m2": float(p[0]), "b_nms": float(p[1]),
+                                "coulomb_nm": float(p[2]), "tau_max_nm": float(p[5]),
+                                "gains": {k: _plain(v) for k, v in gains.items()},
+                                "reports": reports}
+    return out
+
+
+def _plain(v):
+    import numpy as np
+
+    if isinstance(v, (list, tuple)):
+        return [_plain(x) for x in v]
+    if isinstance(v, (np.floating, np.integer)):
+        return v.item()
+    return v

@@ -93,3 +93,21 @@ def test_a_component_registered_in_process_runs_in_a_run_and_a_matrix():
         ESTIMATORS.unregister("midpoint")
     with pytest.raises(WorkbenchError, match="unknown estimator 'midpoint'"):
         wb.simulate(BENCH, sets=["estimator.type=midpoint", "duration_s=0.1"])
+
+
+def test_design_returns_python_control_objects():
+    """The loops of the report are python-control systems: margins computed on them by
+    python-control equal the report's own figures."""
+    import control as ct
+
+    report = wb.design(SHIP)
+    assert report["controller"] == "cascade" and set(report["axes"]) == set(wb.AXES)
+    rate, position = report["axes"]["azimuth"]["reports"]
+    for loop in (rate, position):
+        assert isinstance(loop.loop, (ct.TransferFunction, ct.StateSpace))
+        assert loop.loop.dt == pytest.approx(1e-3)
+        gm, pm, wcg, wcp = ct.margin(loop.loop)
+        assert pm == pytest.approx(loop.phase_margin_deg, abs=0.5)
+        assert wcp / (2 * math.pi) == pytest.approx(loop.crossover_hz, rel=0.02)
+    step = ct.step_response(position.closed, T=np.arange(0, 0.5, 1e-3))
+    assert step.outputs[-1] == pytest.approx(1.0, abs=0.02)  # the position loop settles on r

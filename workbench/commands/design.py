@@ -58,51 +58,6 @@ def parse_axis(text) -> list[int]:
                              f"elevation)") from None
 
 
-def analyse(scenario, axes=(0, 1, 2)) -> dict:
-    """Design reports of the scenario's controller: ``{"controller", "axes": {name: …}}``; each
-    axis carries its gains and :class:`~controllers.report.LoopReport` objects (``"reports"``)."""
-    import importlib
-
-    from controllers.common import DesignContext
-    from workbench.components import CONTROLLERS
-    from workbench.sim.build import build_plant
-
-    cfg = scenario.config
-    ctrl = cfg.controller
-    if ctrl is None:
-        raise WorkbenchError(f"{scenario.path or scenario.name}: no [controller] section to "
-                             f"design")
-    reports = {c.name: getattr(importlib.import_module(c.module), "report", None)
-               for c in CONTROLLERS.components()}
-    report = reports.get(ctrl.type)
-    if report is None:
-        known = ", ".join(n for n, r in reports.items() if r is not None)
-        raise WorkbenchError(f"controller {ctrl.type!r} has no design report (known: {known})")
-    plant = build_plant(cfg)
-    ctx = DesignContext(plant, 1.0 / cfg.rates.plant_hz, cfg.rates.plant_hz)
-    per_axis = report(ctrl, ctx)
-    out = {"scenario": scenario.name, "controller": ctrl.type, "rate_hz": ctrl.rate_hz,
-           "latency_s": ctrl.latency_s, "axes": {}}
-    for a in axes:
-        gains, reports = per_axis[a]
-        p = plant.params[a]
-        out["axes"][AXES[a]] = {"J_kg_m2": float(p[0]), "b_nms": float(p[1]),
-                                "coulomb_nm": float(p[2]), "tau_max_nm": float(p[5]),
-                                "gains": {k: _plain(v) for k, v in gains.items()},
-                                "reports": reports}
-    return out
-
-
-def _plain(v):
-    import numpy as np
-
-    if isinstance(v, (list, tuple)):
-        return [_plain(x) for x in v]
-    if isinstance(v, (np.floating, np.integer)):
-        return v.item()
-    return v
-
-
 def _fmt(x: float, unit: str = "", digits: int = 4) -> str:
     if x is None or (isinstance(x, float) and math.isnan(x)):
         return "—"
@@ -132,7 +87,7 @@ def _poles_text(report) -> list[str]:
 
 
 def format_report(result: dict) -> str:
-    """The human-readable table of :func:`analyse`."""
+    """The human-readable table of :func:`controllers.report.design_report`."""
     rows = [f"{result['scenario']}: controller {result['controller']} at "
             f"{result['rate_hz']:g} Hz, latency {result['latency_s'] * 1e3:g} ms — linear axis "
             f"model J·θ̈ + b·θ̇ = τ (Coulomb friction ignored), sampled (ZOH) with the latency"]
@@ -167,8 +122,9 @@ def _gain_text(v) -> str:
 
 
 def to_json(result: dict) -> dict:
-    """:func:`analyse` as plain JSON data; non-finite numbers (an infinite gain margin: the phase
-    never crosses −180°) become ``null``, so the output is strict JSON."""
+    """:func:`controllers.report.design_report` as plain JSON data; non-finite numbers (an
+    infinite gain margin: the phase never crosses −180°) become ``null``, so the output is strict
+    JSON."""
     out = {k: v for k, v in result.items() if k != "axes"}
     out["axes"] = {}
     for name, ax in result["axes"].items():
@@ -259,10 +215,11 @@ def main(scenario_path, axis=None, plot=None, sets=(), as_json=False) -> int:
     as_json : bool
         Print JSON instead of the table.
     """
+    from controllers.report import design_report
     from workbench.scenario import load_scenario
 
     scenario = load_scenario(scenario_path, list(sets or ()))
-    result = analyse(scenario, parse_axis(axis))
+    result = design_report(scenario, parse_axis(axis))
     if plot:
         plot_report(result, plot)
     if as_json:
