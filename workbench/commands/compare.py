@@ -100,11 +100,9 @@ def format_table(runs: list[dict]) -> str:
             ["seed"] + [_cell(r["seed"]) for r in runs],
             ["status"] + [_cell(r["status"]) for r in runs]]
     rows += [[k] + [_cell(r["kpis"].get(k)) for r in runs] for k in keys]
-    widths = [max(len(row[i]) for row in rows) for i in range(len(rows[0]))]
-    lines = ["  ".join(f"{v:<{widths[0]}}" if i == 0 else f"{v:>{widths[i]}}"
-                       for i, v in enumerate(row)) for row in rows]
-    lines.insert(4, "  ".join("-" * w for w in widths))
-    return "\n".join(lines)
+    from workbench.io.tables import table
+
+    return table(rows, rule_after=4)
 
 
 def overlay_plot(runs: list[dict], path) -> Path:

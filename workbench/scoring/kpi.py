@@ -219,11 +219,14 @@ def run_kpis(t, error_rad, tau=None, tau_limit=None, estimate_errors=None, *, tx
     return out
 
 
-def format_kpis(kpis: dict) -> str:
+def kpi_text(value) -> str:
+    """A KPI value as the tables print it (six significant digits for a float)."""
+    return f"{value:.6g}" if isinstance(value, float) else str(value)
+
+
+def format_kpis(kpis: dict, indent: str = "") -> str:
     """A two-column table of KPIs."""
-    width = max((len(k) for k in kpis), default=10)
-    rows = []
-    for key, value in kpis.items():
-        text = f"{value:.6g}" if isinstance(value, float) else str(value)
-        rows.append(f"{key:<{width}}  {text}")
-    return "\n".join(rows)
+    from workbench.io.tables import table
+
+    return table([(key, kpi_text(value)) for key, value in kpis.items()], align="<<",
+                 indent=indent)

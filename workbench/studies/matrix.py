@@ -27,6 +27,7 @@ import numpy as np
 
 from workbench import AXES
 from workbench.errors import UnusedSignalWarning, WorkbenchError
+from workbench.io.tables import table
 
 SLOTS = ("estimator", "controller")
 
@@ -183,15 +184,9 @@ def format_table(summary: list[dict], seeds: int) -> str:
     head = ["estimator"] + [s["estimator"] for s in summary]
     head2 = ["controller"] + [s["controller"] for s in summary]
     rows = [[k] + [cell(s, k) for s in summary] for k in keys]
-    widths = [max(len(r[i]) for r in [head, head2] + rows) for i in range(len(head))]
-    fmt = ["  ".join(f"{v:<{widths[0]}}" if i == 0 else f"{v:>{widths[i]}}"
-                     for i, v in enumerate(r)) for r in [head, head2]]
-    fmt.append("  ".join("-" * w for w in widths))
-    fmt += ["  ".join(f"{v:<{widths[0]}}" if i == 0 else f"{v:>{widths[i]}}"
-                      for i, v in enumerate(r)) for r in rows]
-    fmt.append(f"(mean{' ± std' if seeds > 1 else ''} over {seeds} seed{'s' if seeds > 1 else ''};"
-               " the same vehicle motion and sensor noise for every combination)")
-    return "\n".join(fmt)
+    return table([head, head2] + rows, rule_after=2) + (
+        f"\n(mean{' ± std' if seeds > 1 else ''} over {seeds} seed{'s' if seeds > 1 else ''};"
+        " the same vehicle motion and sensor noise for every combination)")
 
 
 def bar_chart(summary: list[dict], path, title: str = "") -> Path:

@@ -520,6 +520,8 @@ def _info_dict(path, start: int, end: int, count: int, channels: list, meta: dic
 
 def format_info(d: dict) -> str:
     """Human-readable text of :func:`info` for ``workbench info LOG.mcap``."""
+    from workbench.io.tables import table
+
     out = io.StringIO()
     w = out.write
     w(f"{d['path']}\n")
@@ -536,13 +538,11 @@ def format_info(d: dict) -> str:
     w(f"  status    {status}\n")
     w(f"  duration  {d['duration_s']:.3f} s  ({d['start_ns'] * 1e-9:.3f} s to {d['end_ns'] * 1e-9:.3f} s)\n")
     w(f"  messages  {d['message_count']}\n\n")
-    rows = [("topic", "schema", "messages")] + [(c["topic"], c["schema"], str(c["messages"])) for c in d["channels"]]
-    widths = [max(len(r[i]) for r in rows) for i in range(3)]
-    for r in rows:
-        w(f"  {r[0]:<{widths[0]}}  {r[1]:<{widths[1]}}  {r[2]:>{widths[2]}}\n")
+    rows = [("topic", "schema", "messages")] + [(c["topic"], c["schema"], str(c["messages"]))
+                                                 for c in d["channels"]]
+    w(table(rows, align="<<>", indent="  ") + "\n")
     if d.get("kpis"):
-        w("\n  KPIs\n")
-        width = max(len(k) for k in d["kpis"])
-        for k, v in d["kpis"].items():
-            w(f"  {k:<{width}}  {v:.6g}\n" if isinstance(v, float) else f"  {k:<{width}}  {v}\n")
+        from workbench.scoring.kpi import format_kpis
+
+        w("\n  KPIs\n" + format_kpis(d["kpis"], indent="  ") + "\n")
     return out.getvalue()

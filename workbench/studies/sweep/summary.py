@@ -72,7 +72,6 @@ def format_summary(best: list[dict], params, sort: str) -> str:
             cell += f" ± {e[f'{sort}_std']:.2g}"
         rows.append([str(e["point"]), *(_fmt_param(str(e["params"][k])) for k in params), cell,
                      *(_fmt(e.get(k)) for k in kpis[1:])])
-    widths = [max(len(r[i]) for r in [head] + rows) for i in range(len(head))]
-    lines = ["  ".join(f"{v:>{w}}" for v, w in zip(r, widths)) for r in [head] + rows]
-    lines.insert(1, "  ".join("-" * w for w in widths))
-    return "\n".join(lines)
+    from workbench.io.tables import table
+
+    return table([head] + rows, align=">" * len(head), rule_after=1)

@@ -1,0 +1,36 @@
+"""The one text-table layout of the command line: columns as wide as their widest cell, two spaces
+apart, the first left-aligned and the rest right-aligned unless told otherwise."""
+
+from __future__ import annotations
+
+
+def table(rows, *, align: str | None = None, rule_after: int = 0, indent: str = "") -> str:
+    """``rows`` (lists of strings) as aligned lines.
+
+    Parameters
+    ----------
+    align : str, optional
+        One of ``<`` / ``>`` per column (default ``<`` then ``>``); a left-aligned last column is
+        not padded, so no line ends in spaces.
+    rule_after : int
+        Put a rule of dashes after this many header rows (0: none).
+    indent : str
+        Prefix of every line.
+    """
+    rows = [[str(v) for v in row] for row in rows]
+    if not rows:
+        return ""
+    n = max(len(r) for r in rows)
+    align = align or "<" + ">" * (n - 1)
+    widths = [max(len(r[i]) for r in rows if i < len(r)) for i in range(n)]
+
+    def line(row):
+        cells = [f"{v:{a}{w}}" for v, a, w in zip(row, align, widths)]
+        if row and align[len(row) - 1] == "<":
+            cells[-1] = row[-1]
+        return indent + "  ".join(cells)
+
+    lines = [line(r) for r in rows]
+    if rule_after:
+        lines.insert(rule_after, indent + "  ".join("-" * w for w in widths))
+    return "\n".join(lines)
