@@ -1,0 +1,102 @@
+"""The ``attitude-ekf`` kernel: a multiplicative (error-state) EKF over a whole record.
+
+Nominal state: attitude ``q`` and gyro bias ``b`` (sensor frame). Error state (6): the attitude
+error ``δθ`` in the world frame (``q_true = Exp(δθ) ⊗ q``) and ``δb``; ``P`` its covariance.
+Each sample is, in order: predict with the gyro, detect rest, read the bias at rest, correct the
+tilt with the accelerometer (realigned at rest, gated in motion), correct the heading with an
+aid. Each of those is a compiled step of :mod:`.ekf_steps`, inlined into the kernel.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+import workbench._numba_cache  # noqa: F401  (the one cache mechanism, before any @njit)
+from estimators.attitude.ekf_steps import (
+    _accel_noise,
+    _bias_at_rest,
+    _constants,
+    _gate,
+    _heading_update,
+    _predict,
+    _realign_at_rest,
+    _rest_time,
+    _start,
+    _tilt_innovation,
+    _tilt_update,
+)
+from estimators.attitude.quaternion import _rotmat
+
+
+@njit(cache=True)
+def _ekf_kernel(t, gyro, accel, heading, p, stride, q_out, P_out, b_out, cov_out):
+    n = t.shape[0]
+    c = _constants(p)
+    have_heading = heading.shape[0] == n
+
+    q = np.empty(4)
+    b = np.zeros(3)
+    P = np.zeros((6, 6))
+    R = np.empty((3, 3))  # rotation matrix of q
+    M = np.empty((3, 3))  # scratch of the prediction
+    MC = np.empty((3, 3))
+    T1 = np.empty((3, 3))
+    PH = np.empty((6, 3))  # scratch of the updates: P Hᵀ, the gain, the innovation covariance
+    K = np.empty((6, 3))
+    S = np.empty((3, 3))
+    dx = np.empty(6)  # the error-state correction
+    glp = np.empty(3)  # rest detector low-passes (sensor frame)
+    alp = np.empty(3)
+    fl = np.empty(3)  # low-passed specific force (world frame)
+    g = _start(t, gyro, accel, p, q, P, R, glp, alp, fl)
+    rest_time = 0.0
+    peak = 0.0
+    gated_time = 0.0
+    heading_aligned = False
+
+    for k in range(n):
+        dt = t[k] - t[k - 1] if k > 0 else 0.0
+        wx = gyro[k, 0] - b[0]
+        wy = gyro[k, 1] - b[1]
+        wz = gyro[k, 2] - b[2]
+        if dt > 0.0:
+            _predict(q, P, R, M, MC, T1, wx, wy, wz, dt, c)
+        else:
+            _rotmat(q, R)
+
+        rest = False
+        gain = 0.0  # of the rest detector's low-passes
+        if c.use_rest and dt > 0.0:
+            gain = 1.0 - np.exp(-dt / c.rest_tau)
+            rest_time = _rest_time(k, gyro, accel, b, P, glp, alp, dt, gain, g, rest_time, c)
+            rest = rest_time >= c.rest_min
+        if rest:
+            g = _bias_at_rest(q, b, P, R, S, PH, K, dx, fl, alp, wx, wy, wz, dt, gain, g, c)
+
+        an = np.sqrt(accel[k, 0] ** 2 + accel[k, 1] ** 2 + accel[k, 2] ** 2)
+        if dt > 0.0 and an > 0.2 * g and np.isfinite(an):
+            lowpass = c.reject and c.lp_tau > 0.0 and not rest
+            y0, y1, c_lp = _tilt_innovation(k, t, accel, R, fl, dt, lowpass, c)
+            rc, peak = _accel_noise(an, fl, g, dt, c_lp, rest, peak, c)
+            r = rc / (dt * g * g)
+            realign = False
+            if c.reject and rest:
+                realign = _realign_at_rest(q, b, P, R, dx, fl, alp, r, dt, c)
+            elif c.reject:
+                r, gated_time = _gate(P, y0, y1, r, rc, c_lp, dt, g, gated_time, c)
+            if not realign:
+                _tilt_update(q, b, P, PH, K, dx, fl, y0, y1, r, c.bias_max)
+
+        if have_heading and np.isfinite(heading[k]):
+            heading_aligned = _heading_update(q, b, P, R, PH, K, dx, fl, heading[k],
+                                              heading_aligned, c)
+
+        for i in range(4):
+            q_out[k, i] = q[i]
+        for i in range(6):
+            P_out[k, i] = P[i, i]
+        for i in range(3):
+            b_out[k, i] = b[i]
+        if stride > 0 and k % stride == 0:
+            cov_out[k // stride] = P

@@ -1,0 +1,399 @@
+"""The steps of one ``attitude-ekf`` sample, compiled and inlined into the kernel (:mod:`.ekf`).
+
+A step works in place on the filter's arrays — attitude ``q``, bias ``b``, covariance ``P`` (6×6:
+world-frame attitude error, bias error), ``R`` the rotation matrix of ``q``, the low-passes and
+scratch matrices — and returns the scalars it changes. What the steps read of the parameters
+is :class:`Constants`, derived once per record from :meth:`~.params.EkfParams.array`
+(:func:`_constants`; a tuple of values, not an array the loop would have to read again and again).
+"""
+
+from __future__ import annotations
+
+from collections import namedtuple
+
+import numpy as np
+from numba import njit
+
+import workbench._numba_cache  # noqa: F401  (the one cache mechanism, before any @njit)
+from estimators.attitude.params import (
+    _ACCEL_DIST_HOLD,
+    _ACCEL_DIST_TAU,
+    _ACCEL_LP_TAU,
+    _ACCEL_MOTION,
+    _ACCEL_NOISE,
+    _ACCEL_RAW_WEIGHT,
+    _GATE_CHI2,
+    _GRAVITY,
+    _GYRO_BIAS_INIT,
+    _GYRO_BIAS_MAX,
+    _GYRO_BIAS_RW,
+    _GYRO_NOISE,
+    _GYRO_SCALE_ERROR,
+    _GYRO_SCALE_TAU,
+    _HEADING_NOISE,
+    _INIT_HEADING_STD,
+    _INIT_TILT_STD,
+    _INIT_TIME,
+    _RECOVER_TIME,
+    _REJECT,
+    _REST,
+    _REST_ACCEL_TH,
+    _REST_GYRO_TH,
+    _REST_LP_TAU,
+    _REST_MIN_TIME,
+    _REST_NORM_TH,
+    _REST_RATE_FLOOR,
+)
+from estimators.attitude.quaternion import _normalise, _qexp, _qmul, _rotmat, _tilt_init
+
+Constants = namedtuple("Constants", [
+    "sg2",  # gyro white noise density² [rad²/s]
+    "sb2",  # gyro bias random walk² [rad²/s³]
+    "eps2_tau",  # scale-factor error² × its correlation time [s]
+    "bias_max",  # the bias estimate's clip [rad/s]
+    "sa2",  # accelerometer white noise density² [m²/s³]
+    "lp_tau",  # low-pass of the world-frame specific force in motion [s] (0: none)
+    "motion2",  # non-gravity acceleration always allowed for in motion, variance [m²/s⁴]
+    "dist_tau",  # correlation time of non-gravity accelerations [s]
+    "hold",  # decay time of the disturbance peak [s]
+    "raw_weight",  # share of the raw | |a| − g | counted when low-passing
+    "gate",  # χ² gate of the tilt innovation
+    "recover_time",  # gated this long: the filter is off, not disturbed [s]
+    "th_g2",  # rest: gyro deviation² below [rad²/s²]
+    "th_a2",  # rest: accelerometer deviation² below [m²/s⁴]
+    "th_norm",  # rest: | |a| − g | of the low-passed accelerometer below [m/s²]
+    "rest_min",  # rest: for this long [s]
+    "rest_tau",  # the rest detector's low-passes [s]
+    "rate_floor2",  # rest: floor² of the bias-corrected rate threshold [rad²/s²]
+    "head_r",  # aiding heading noise² [rad²]
+    "g_nom",  # nominal gravity [m/s²]
+    "reject",  # disturbance handling on
+    "use_rest",  # rest detection on
+])
+"""What the steps read of the parameters, derived once per record (:func:`_constants`)."""
+
+
+@njit(cache=True, inline="always")
+def _constants(p):
+    return Constants(p[_GYRO_NOISE] ** 2, p[_GYRO_BIAS_RW] ** 2,
+                     p[_GYRO_SCALE_ERROR] ** 2 * p[_GYRO_SCALE_TAU], p[_GYRO_BIAS_MAX],
+                     p[_ACCEL_NOISE] ** 2, p[_ACCEL_LP_TAU], p[_ACCEL_MOTION] ** 2,
+                     p[_ACCEL_DIST_TAU], p[_ACCEL_DIST_HOLD], p[_ACCEL_RAW_WEIGHT], p[_GATE_CHI2],
+                     p[_RECOVER_TIME], p[_REST_GYRO_TH] ** 2, p[_REST_ACCEL_TH] ** 2,
+                     p[_REST_NORM_TH], p[_REST_MIN_TIME], p[_REST_LP_TAU], p[_REST_RATE_FLOOR] ** 2,
+                     p[_HEADING_NOISE] ** 2, p[_GRAVITY], p[_REJECT] != 0.0, p[_REST] != 0.0)
+
+
+@njit(cache=True, inline="always")
+def _start(t, gyro, accel, p, q, P, R, glp, alp, fl):
+    """The first state: the tilt of the first ``init_time`` of specific force, heading 0, the
+    bias 0 with its prior; the low-passes primed with sample 0. Returns the gravity as this
+    accelerometer sees it (scale error): from the first samples, kept within ±2 % of nominal
+    (refined at rest, :func:`_bias_at_rest`)."""
+    _tilt_init(t, accel, p[_INIT_TIME], q)
+    P[0, 0] = P[1, 1] = p[_INIT_TILT_STD] ** 2
+    P[2, 2] = p[_INIT_HEADING_STD] ** 2
+    for i in range(3, 6):
+        P[i, i] = p[_GYRO_BIAS_INIT] ** 2
+    _rotmat(q, R)
+    for i in range(3):
+        glp[i] = gyro[0, i]
+        alp[i] = accel[0, i]
+        fl[i] = R[i, 0] * accel[0, 0] + R[i, 1] * accel[0, 1] + R[i, 2] * accel[0, 2]
+    g_nom = p[_GRAVITY]
+    g = 0.0
+    count = 0
+    for k in range(t.shape[0]):
+        if k > 0 and t[k] - t[0] > p[_INIT_TIME]:
+            break
+        g += np.sqrt(accel[k, 0] ** 2 + accel[k, 1] ** 2 + accel[k, 2] ** 2)
+        count += 1
+    return min(max(g / count, 0.98 * g_nom), 1.02 * g_nom)
+
+
+@njit(cache=True, inline="always")
+def _predict(q, P, R, M, MC, T1, wx, wy, wz, dt, c):
+    """q ← q ⊗ Exp(ω dt); P ← F P Fᵀ + Q, F = [[I, −R dt], [0, I]] (``R`` updated to the new q)."""
+    sg2, sb2 = c.sg2, c.sb2
+    d0, d1, d2, d3 = _qexp(wx * dt, wy * dt, wz * dt)
+    q[0], q[1], q[2], q[3] = _qmul(q[0], q[1], q[2], q[3], d0, d1, d2, d3)
+    _normalise(q)
+    _rotmat(q, R)
+    for i in range(3):
+        for j in range(3):
+            M[i, j] = R[i, j] * dt
+    for i in range(3):
+        for j in range(3):
+            s1 = 0.0
+            s2 = 0.0
+            for m in range(3):
+                s1 += M[i, m] * P[j, 3 + m]
+                s2 += M[i, m] * P[3 + m, 3 + j]
+            T1[i, j] = s1  # M Bᵀ
+            MC[i, j] = s2  # M C
+    w2 = wx * wx + wy * wy + wz * wz
+    # white noise + scale-factor allowance; the bias walk's integral and cross term
+    q_th = (sg2 + c.eps2_tau * w2) * dt + sb2 * dt * dt * dt / 3.0
+    for i in range(3):
+        for j in range(i, 3):
+            s = 0.0
+            for m in range(3):
+                s += MC[i, m] * M[j, m]
+            a_ij = P[i, j] - T1[i, j] - T1[j, i] + s
+            if i == j:
+                a_ij += q_th
+            P[i, j] = a_ij
+            P[j, i] = a_ij
+    for i in range(3):
+        for j in range(3):
+            P[i, 3 + j] -= MC[i, j] + R[i, j] * sb2 * dt * dt * 0.5
+            P[3 + j, i] = P[i, 3 + j]
+        P[3 + i, 3 + i] += sb2 * dt
+    if P[2, 2] > np.pi * np.pi:
+        # heading unknown anyway: cap its variance (a congruence, P stays positive)
+        sc = np.pi / np.sqrt(P[2, 2])
+        for i in range(6):
+            P[2, i] *= sc
+            P[i, 2] *= sc
+
+
+@njit(cache=True, inline="always")
+def _rest_time(k, gyro, accel, b, P, glp, alp, dt, gain, g, rest_time, c):
+    """How long the sensor has been at rest after sample ``k`` (0: it moves). Rest: gyro and
+    accelerometer close to their low-passes (updated here with ``gain``), the low-passed
+    accelerometer norm ≈ g and the bias-corrected rate small."""
+    dg = 0.0
+    da = 0.0
+    rate = 0.0
+    for i in range(3):
+        glp[i] += gain * (gyro[k, i] - glp[i])
+        alp[i] += gain * (accel[k, i] - alp[i])
+        dg += (gyro[k, i] - glp[i]) ** 2
+        da += (accel[k, i] - alp[i]) ** 2
+        rate += (glp[i] - b[i]) ** 2
+    th_g2 = c.th_g2
+    # the bias-corrected rate must be small against what is known of the bias (χ², 3 dof,
+    # 99.9 %), so the slow start of a motion is not learnt as bias; no test while the bias is
+    # unknown to within the deviation threshold
+    th_r2 = max(c.rate_floor2, 16.0 * max(P[3, 3], P[4, 4], P[5, 5]))
+    norm_dev = abs(np.sqrt(alp[0] ** 2 + alp[1] ** 2 + alp[2] ** 2) - g)
+    if (dg < th_g2 and da < c.th_a2 and (rate < th_r2 or th_r2 >= th_g2)
+            and norm_dev < c.th_norm):
+        return rest_time + dt
+    return 0.0
+
+
+@njit(cache=True, inline="always")
+def _bias_at_rest(q, b, P, R, S, PH, K, dx, fl, alp, wx, wy, wz, dt, gain, g, c):
+    """At rest the gyro reads its bias: z = ω_m, H = [0 I], per-sample noise σg²/dt (all three
+    axes, the vertical one included). Returns the gravity refined from the accelerometer."""
+    rb = c.sg2 / dt
+    for i in range(3):
+        for j in range(3):
+            S[i, j] = P[3 + i, 3 + j] + (rb if i == j else 0.0)
+    _inv3(S)
+    for i in range(6):
+        for j in range(3):
+            PH[i, j] = P[i, 3 + j]
+    for i in range(6):
+        for j in range(3):
+            K[i, j] = PH[i, 0] * S[0, j] + PH[i, 1] * S[1, j] + PH[i, 2] * S[2, j]
+        dx[i] = K[i, 0] * wx + K[i, 1] * wy + K[i, 2] * wz
+    _update_cov(P, K, PH, 3)
+    _inject(q, b, dx, c.bias_max, fl)
+    _rotmat(q, R)
+    g += gain * 0.1 * (np.sqrt(alp[0] ** 2 + alp[1] ** 2 + alp[2] ** 2) - g)
+    return min(max(g, 0.98 * c.g_nom), 1.02 * c.g_nom)
+
+
+@njit(cache=True, inline="always")
+def _tilt_innovation(k, t, accel, R, fl, dt, lowpass, c):
+    """The direction of the world-frame specific force as a tilt error ``(y0, y1)`` ≈ (−δθy,
+    +δθx), and the low-pass gain it went through (1: none; ``lowpass`` in motion)."""
+    c_lp = 1.0
+    if lowpass:
+        # a running mean until the low-pass has filled (no memory of the initial guess)
+        c_lp = max(1.0 - np.exp(-dt / c.lp_tau), dt / (t[k] - t[0] + dt))
+    for i in range(3):
+        fi = R[i, 0] * accel[k, 0] + R[i, 1] * accel[k, 1] + R[i, 2] * accel[k, 2]
+        fl[i] += c_lp * (fi - fl[i])
+    fn = np.sqrt(fl[0] * fl[0] + fl[1] * fl[1] + fl[2] * fl[2])
+    v0, v1, v2 = fl[0] / fn, fl[1] / fn, fl[2] / fn
+    vxy = np.sqrt(v0 * v0 + v1 * v1)
+    scale = np.arctan2(vxy, v2) / vxy if vxy > 1e-12 else 1.0  # exact tilt angle
+    return v0 * scale, v1 * scale, c_lp
+
+
+@njit(cache=True, inline="always")
+def _accel_noise(an, fl, g, dt, c_lp, rest, peak, c):
+    """The accelerometer's continuous-time noise density [m²/s³] and the disturbance peak.
+
+    In motion (``reject_disturbances``) the noise grows with a decaying peak of the non-gravity
+    acceleration: the vertical part of the low-passed force, plus a share of the raw
+    ``| |a| − g |``."""
+    sa2 = c.sa2
+    rc = sa2
+    if c.reject:
+        excess = abs(an - g) - 3.0 * np.sqrt(sa2 / dt)
+        if c_lp < 1.0:
+            excess = max(c.raw_weight * excess,
+                         abs(fl[2] - g) - 3.0 * np.sqrt(sa2 / (2.0 * c.lp_tau)))
+        peak = max(max(excess, 0.0), peak * np.exp(-dt / c.hold))
+        if not rest:
+            rc += 2.0 * c.dist_tau * (c.motion2 + peak * peak)
+    return rc, peak
+
+
+@njit(cache=True, inline="always")
+def _realign_at_rest(q, b, P, R, dx, fl, alp, r, dt, c):
+    """At rest the accelerometer sees gravity only: a (low-passed) tilt off by far more than a
+    sample's noise means the filter is wrong — the tilt is realigned to it, instead of letting a
+    huge correction leak into the bias. Returns whether it was."""
+    an_lp = np.sqrt(alp[0] ** 2 + alp[1] ** 2 + alp[2] ** 2)
+    u0 = (R[0, 0] * alp[0] + R[0, 1] * alp[1] + R[0, 2] * alp[2]) / an_lp
+    u1 = (R[1, 0] * alp[0] + R[1, 1] * alp[1] + R[1, 2] * alp[2]) / an_lp
+    u2 = (R[2, 0] * alp[0] + R[2, 1] * alp[1] + R[2, 2] * alp[2]) / an_lp
+    uxy = np.sqrt(u0 * u0 + u1 * u1)
+    sc = np.arctan2(uxy, u2) / uxy if uxy > 1e-12 else 1.0
+    if (uxy * sc) ** 2 > c.gate * (0.5 * (P[0, 0] + P[1, 1]) + r):
+        for i in range(6):
+            dx[i] = 0.0
+            for j in range(2):
+                P[i, j] = 0.0
+                P[j, i] = 0.0
+        P[0, 0] = P[1, 1] = r * dt / (2.0 * c.rest_tau)
+        dx[0] = u1 * sc
+        dx[1] = -u0 * sc
+        _inject(q, b, dx, c.bias_max, fl)
+        return True
+    return False
+
+
+@njit(cache=True, inline="always")
+def _gate(P, y0, y1, r, rc, c_lp, dt, g, gated_time, c):
+    """The χ² gate on the tilt innovation, in motion; returns the measurement noise ``r`` (an
+    outlier's inflated steeply, ``(d²/gate)²``, which rejects bursts) and the time gated.
+
+    Gated for longer than ``recover_time``, the filter concludes it is off rather than disturbed
+    and widens its tilt covariance, so it never locks itself out."""
+    gate = c.gate
+    # gate on what the innovation of the low-passed force should be: the tilt uncertainty plus
+    # the noise left after the low-pass (density / 2τ)
+    tau_eff = c.lp_tau if c_lp < 1.0 else 0.5 * dt
+    sig2 = 0.5 * (P[0, 0] + P[1, 1]) + rc / (2.0 * tau_eff * g * g)
+    d2 = (y0 * y0 + y1 * y1) / sig2
+    gated_time = gated_time + dt if d2 > gate else 0.0
+    if gated_time > c.recover_time:
+        # a congruence: P stays positive
+        target = (y0 * y0 + y1 * y1) / gate - rc / (2.0 * tau_eff * g * g)
+        sc = np.sqrt(max(1.0, target / (0.5 * (P[0, 0] + P[1, 1]))))
+        for i in range(6):
+            for j in range(2):
+                P[i, j] *= sc
+                P[j, i] *= sc
+        gated_time = 0.0
+    elif d2 > gate:
+        r *= (d2 / gate) ** 2
+    return r, gated_time
+
+
+@njit(cache=True, inline="always")
+def _tilt_update(q, b, P, PH, K, dx, fl, y0, y1, r, bias_max):
+    """The accelerometer's update: gravity sees only δθx, δθy, a 2D measurement ``y ≈ (−δθy,
+    δθx)`` of noise ``r`` each (the heading error is exactly decoupled from it)."""
+    s00 = P[1, 1] + r
+    s11 = P[0, 0] + r
+    s01 = -P[0, 1]
+    det = s00 * s11 - s01 * s01
+    i00, i11, i01 = s11 / det, s00 / det, -s01 / det
+    for i in range(6):
+        PH[i, 0] = -P[i, 1]
+        PH[i, 1] = P[i, 0]
+        K[i, 0] = PH[i, 0] * i00 + PH[i, 1] * i01
+        K[i, 1] = PH[i, 0] * i01 + PH[i, 1] * i11
+        dx[i] = K[i, 0] * y0 + K[i, 1] * y1
+    _update_cov(P, K, PH, 2)
+    _inject(q, b, dx, bias_max, fl)
+
+
+@njit(cache=True, inline="always")
+def _heading_update(q, b, P, R, PH, K, dx, fl, heading, aligned, c):
+    """An aiding heading (compass / GNSS, ZYX yaw [rad]): the first aligns the heading, the next
+    ones are scalar updates. Returns whether the heading is aligned."""
+    head_r = c.head_r
+    bias_max = c.bias_max
+    _rotmat(q, R)
+    c2 = R[0, 0] ** 2 + R[1, 0] ** 2
+    if not c2 > 1e-6:  # yaw is undefined looking straight up/down
+        return aligned
+    yaw = np.arctan2(R[1, 0], R[0, 0])
+    y = (heading - yaw + np.pi) % (2.0 * np.pi) - np.pi
+    # ∂yaw/∂δθ for q ← Exp(δθ) ⊗ q: tilting a pitched sensor moves its yaw too
+    h0 = -R[2, 0] * R[0, 0] / c2
+    h1 = -R[2, 0] * R[1, 0] / c2
+    if not aligned:
+        # a rotation about world z; the heading is now known to the aid's accuracy and
+        # uncorrelated with the rest
+        for i in range(6):
+            dx[i] = 0.0
+            P[2, i] = 0.0
+            P[i, 2] = 0.0
+        dx[2] = y
+        _inject(q, b, dx, bias_max, fl)
+        P[2, 2] = head_r
+        return True
+    for i in range(6):
+        PH[i, 0] = h0 * P[i, 0] + h1 * P[i, 1] + P[i, 2]
+    s = h0 * PH[0, 0] + h1 * PH[1, 0] + PH[2, 0] + head_r
+    for i in range(6):
+        K[i, 0] = PH[i, 0] / s
+        dx[i] = K[i, 0] * y
+    _update_cov(P, K, PH, 1)
+    _inject(q, b, dx, bias_max, fl)
+    return True
+
+
+# ----------------------------------------------------------------------------------------------
+# Linear algebra of the updates
+
+
+@njit(cache=True)
+def _inv3(S):
+    a, b, c = S[0, 0], S[0, 1], S[0, 2]
+    d, e, f = S[1, 0], S[1, 1], S[1, 2]
+    g, h, i = S[2, 0], S[2, 1], S[2, 2]
+    A, B, C = e * i - f * h, f * g - d * i, d * h - e * g
+    det = a * A + b * B + c * C
+    S[0, 0], S[0, 1], S[0, 2] = A / det, (c * h - b * i) / det, (b * f - c * e) / det
+    S[1, 0], S[1, 1], S[1, 2] = B / det, (a * i - c * g) / det, (c * d - a * f) / det
+    S[2, 0], S[2, 1], S[2, 2] = C / det, (b * g - a * h) / det, (a * e - b * d) / det
+
+
+@njit(cache=True)
+def _update_cov(P, K, PH, m):
+    """P ← P − K (P Hᵀ)ᵀ (= P − K S Kᵀ), kept exactly symmetric."""
+    for i in range(6):
+        for j in range(i, 6):
+            s = 0.0
+            for l in range(m):
+                s += 0.5 * (K[i, l] * PH[j, l] + K[j, l] * PH[i, l])
+            P[i, j] -= s
+            P[j, i] = P[i, j]
+
+
+@njit(cache=True)
+def _inject(q, b, dx, bias_max, f):
+    """q ← Exp(δθ) ⊗ q (world-frame error), b ← b + δb (clipped); world vector f rotated along."""
+    e0, e1, e2, e3 = _qexp(dx[0], dx[1], dx[2])
+    q[0], q[1], q[2], q[3] = _qmul(e0, e1, e2, e3, q[0], q[1], q[2], q[3])
+    _normalise(q)
+    for i in range(3):
+        b[i] = min(max(b[i] + dx[3 + i], -bias_max), bias_max)
+    # f ← Exp(δθ) f: v' = v + 2w (u × v) + 2 u × (u × v), u the vector part
+    cx = e2 * f[2] - e3 * f[1]
+    cy = e3 * f[0] - e1 * f[2]
+    cz = e1 * f[1] - e2 * f[0]
+    f0 = f[0] + 2.0 * (e0 * cx + e2 * cz - e3 * cy)
+    f1 = f[1] + 2.0 * (e0 * cy + e3 * cx - e1 * cz)
+    f2 = f[2] + 2.0 * (e0 * cz + e1 * cy - e2 * cx)
+    f[0], f[1], f[2] = f0, f1, f2

@@ -1,0 +1,81 @@
+"""Compiled quaternion helpers (scalar-first Hamilton, sensor-to-world) and the initial tilt.
+
+:func:`tilt_quaternion` is the attitude both estimators start from: the gravity direction of the
+first accelerometer samples, heading (ZYX yaw) 0.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+import workbench._numba_cache  # noqa: F401  (the one cache mechanism, before any @njit)
+
+
+@njit(cache=True, inline="always")
+def _qmul(a0, a1, a2, a3, b0, b1, b2, b3):
+    return (a0 * b0 - a1 * b1 - a2 * b2 - a3 * b3,
+            a0 * b1 + a1 * b0 + a2 * b3 - a3 * b2,
+            a0 * b2 - a1 * b3 + a2 * b0 + a3 * b1,
+            a0 * b3 + a1 * b2 - a2 * b1 + a3 * b0)
+
+
+@njit(cache=True, inline="always")
+def _qexp(x, y, z):
+    """Unit quaternion of the rotation vector (x, y, z)."""
+    a = np.sqrt(x * x + y * y + z * z)
+    if a < 1e-9:
+        return 1.0, 0.5 * x, 0.5 * y, 0.5 * z
+    s = np.sin(0.5 * a) / a
+    return np.cos(0.5 * a), s * x, s * y, s * z
+
+
+@njit(cache=True)
+def _rotmat(q, R):
+    w, x, y, z = q[0], q[1], q[2], q[3]
+    R[0, 0] = 1 - 2 * (y * y + z * z)
+    R[0, 1] = 2 * (x * y - w * z)
+    R[0, 2] = 2 * (x * z + w * y)
+    R[1, 0] = 2 * (x * y + w * z)
+    R[1, 1] = 1 - 2 * (x * x + z * z)
+    R[1, 2] = 2 * (y * z - w * x)
+    R[2, 0] = 2 * (x * z - w * y)
+    R[2, 1] = 2 * (y * z + w * x)
+    R[2, 2] = 1 - 2 * (x * x + y * y)
+
+
+@njit(cache=True)
+def _normalise(q):
+    n = np.sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3])
+    sign = 1.0 if q[0] >= 0 else -1.0
+    for i in range(4):
+        q[i] *= sign / n
+
+
+@njit(cache=True)
+def _tilt_init(t, accel, init_time, q):
+    """Tilt of the mean of the first ``init_time`` seconds of specific force, ZYX yaw 0."""
+    ax = ay = az = 0.0
+    for k in range(accel.shape[0]):
+        if k > 0 and t[k] - t[0] > init_time:
+            break
+        ax += accel[k, 0]
+        ay += accel[k, 1]
+        az += accel[k, 2]
+    roll = np.arctan2(ay, az)
+    pitch = np.arctan2(-ax, np.sqrt(ay * ay + az * az))
+    cr, sr = np.cos(0.5 * roll), np.sin(0.5 * roll)
+    cp, sp = np.cos(0.5 * pitch), np.sin(0.5 * pitch)
+    q[0], q[1], q[2], q[3] = cp * cr, cp * sr, sp * cr, -sp * sr  # Ry(pitch) ⊗ Rx(roll)
+    _normalise(q)
+
+
+def tilt_quaternion(accel) -> np.ndarray:
+    """Attitudes (n, 4) with the gravity direction of specific force ``accel`` (n, 3), yaw 0."""
+    accel = np.atleast_2d(np.asarray(accel, float))
+    out = np.empty((len(accel), 4))
+    q = np.empty(4)
+    for i, a in enumerate(accel):
+        _tilt_init(np.zeros(1), np.ascontiguousarray(a[None, :]), 0.0, q)
+        out[i] = q
+    return out
