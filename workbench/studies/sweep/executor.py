@@ -22,6 +22,7 @@ import json
 import os
 import signal
 import sys
+import threading
 
 from workbench.components.registry import PACKAGES, load_user_code, user_code
 from workbench.errors import WorkbenchError
@@ -41,8 +42,9 @@ the built-in component modules the parent has imported (:func:`_preload`)."""
 # --------------------------------------------------------------------------------------------
 # The worker side: the parent's components, loaded once per worker process
 
-_USER_CODE: tuple[str, BaseException | None] | None = None
-"""What this worker process loaded (the spec as JSON) and the error doing so, if any."""
+_USER_CODE: tuple[str, str] | None = None
+"""What this worker process loaded (the spec as JSON) and the error doing so ("": none)."""
+_USER_CODE_LOCK = threading.Lock()  # a Dask worker may run several tasks at once, in threads
 
 
 def load_worker_code(spec: dict | None) -> None:
@@ -50,15 +52,17 @@ def load_worker_code(spec: dict | None) -> None:
     once per process; a failure to load it is raised again for every task."""
     global _USER_CODE
     key = json.dumps(spec or {}, sort_keys=True)
-    if _USER_CODE is None or _USER_CODE[0] != key:
-        try:
-            load_user_code(spec)
-            _USER_CODE = (key, None)
-        except Exception as exc:  # noqa: BLE001 - reported with every task's rows
-            _USER_CODE = (key, WorkbenchError(f"a worker could not load the components the sweep "
-                                              f"was started with: {error_text(exc)}"))
-    if _USER_CODE[1] is not None:
-        raise _USER_CODE[1]
+    with _USER_CODE_LOCK:
+        if _USER_CODE is None or _USER_CODE[0] != key:
+            try:
+                load_user_code(spec)
+                _USER_CODE = (key, "")
+            except Exception as exc:  # noqa: BLE001 - reported with every task's rows
+                _USER_CODE = (key, f"a worker could not load the components the sweep was "
+                                   f"started with: {error_text(exc)}")
+        error = _USER_CODE[1]
+    if error:
+        raise WorkbenchError(error)
 
 
 def _worker_init(spec=None):
