@@ -65,7 +65,7 @@ from workbench import AXES
 from workbench.components import CONTROLLERS, STEP_SIGNATURE, Fields, Input, Model, Output, Spec
 from workbench.errors import WorkbenchError
 from workbench.models.kinematics_nb import DH_SIZE, chain_frames, solve_axes
-from workbench.scenario.schema import Positive, Section, rad
+from workbench.components.schema import Positive, Section, rad
 
 COLUMNS = tuple(f"{g}_{a}" for g in ("error", "rate_ref", "rate", "rate_ff", "torque_i")
                 for a in AXES)

@@ -30,7 +30,7 @@ from workbench import AXES
 from workbench.components import Input, Output
 from workbench.errors import WorkbenchError
 from workbench.models.angles import wrap
-from workbench.scenario.schema import NonNegative, Positive, Section
+from workbench.components.schema import NonNegative, Positive, Section
 
 PerAxis = Union[Positive, tuple[Positive, Positive, Positive]]
 """One value for every axis, or three (azimuth, cross-level, elevation)."""
@@ -239,11 +239,11 @@ class DesignContext:
     plant_hz: float
 
     def every(self, rate_hz: float, what: str) -> int:
-        from workbench.scenario.timebase import every
+        from workbench.components.timebase import every
 
         return every(rate_hz, self.plant_hz, what)
 
     def steps(self, seconds: float, what: str) -> int:
-        from workbench.scenario.timebase import whole_periods
+        from workbench.components.timebase import whole_periods
 
         return whole_periods(seconds, self.dt, what, "plant steps")

@@ -56,7 +56,7 @@ from controllers.common import (
 from workbench import AXES
 from workbench.components import (CONTROLLERS, STEP_SIGNATURE, Fields, Input, Model, Output,
                                   Scored, Spec)
-from workbench.scenario.schema import NonNegative, Positive, rad
+from workbench.components.schema import NonNegative, Positive, rad
 
 COLUMNS = tuple(f"{g}_{a}" for g in ("angle", "rate", "error", "integral", "ff") for a in AXES)
 Weights = tuple[NonNegative, NonNegative, NonNegative]

@@ -54,7 +54,7 @@ from controllers.common import (
 )
 from workbench import AXES
 from workbench.components import CONTROLLERS, STEP_SIGNATURE, Fields, Input, Model, Output, Spec
-from workbench.scenario.schema import Fraction, Positive, Section
+from workbench.components.schema import Fraction, Positive, Section
 
 COLUMNS = tuple(f"{g}_{a}" for g in ("error", "p", "i", "d", "ff") for a in AXES)
 Margin = Annotated[float, Field(gt=0, lt=90)]

@@ -244,7 +244,7 @@ def design_report(scenario, axes=None) -> dict:
     from workbench import AXES
     from workbench.components import CONTROLLERS
     from workbench.errors import WorkbenchError
-    from workbench.sim.build import build_plant
+    from workbench.models.antenna import build_plant
 
     axes = (0, 1, 2) if axes is None else axes
 

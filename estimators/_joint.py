@@ -26,7 +26,7 @@ from workbench import AXES
 from workbench.components import Input, Output, Scored
 from workbench.errors import WorkbenchError
 from workbench.models.kinematics_nb import chain_frames, solve_axes
-from workbench.scenario.schema import Positive, Section
+from workbench.components.schema import Positive, Section
 
 COLUMNS = (tuple(f"angle_{a}" for a in AXES) + tuple(f"rate_{a}" for a in AXES)
            + tuple(f"bias_{a}" for a in AXES) + tuple(f"var_angle_{a}" for a in AXES))

@@ -13,7 +13,7 @@ from estimators._joint import INPUTS, OUTPUTS, SCORED, JointInputs, joint_measur
 from estimators.axis import complementary_gain, complementary_step
 from workbench.components import ESTIMATORS, STEP_SIGNATURE, Fields, Model, Spec
 from workbench.models.kinematics_nb import DH_SIZE
-from workbench.scenario.schema import NonNegative, Positive
+from workbench.components.schema import NonNegative, Positive
 
 
 class ComplementaryConfig(JointInputs):

@@ -19,7 +19,7 @@ from estimators.axis import (STEADY_STEPS, STEADY_TOL, design_kalman, kalman_cov
                              kalman_state)
 from workbench.components import ESTIMATORS, STEP_SIGNATURE, Fields, Model, Spec
 from workbench.models.kinematics_nb import DH_SIZE
-from workbench.scenario.schema import NonNegative, Positive, rad
+from workbench.components.schema import NonNegative, Positive, rad
 
 
 class KalmanConfig(JointInputs):

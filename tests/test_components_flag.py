@@ -14,7 +14,7 @@ COMPONENT = '''
 from typing import Literal
 import numba as nb
 from workbench.components import CONTROLLERS, STEP_SIGNATURE, Model, Output, Spec
-from workbench.scenario.schema import Section
+from workbench.components.schema import Section
 
 open(MARKER, "w").write("imported")
 

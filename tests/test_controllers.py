@@ -21,7 +21,7 @@ from controllers.synthesis import design_cascade, design_pid
 from controllers.report import pid_report
 from controllers.lqg import LqgReference, lqg_law
 from controllers.pid import PidReference, pid_law
-from workbench.sim import bus as B
+from workbench.components import bus as B
 from workbench.scenario import ConfigError, scenario_from_dict
 from workbench.models.plant.friction import law_code
 from workbench.models.plant.siso import step_axis

@@ -8,13 +8,13 @@ import numba as nb
 import numpy as np
 import pytest
 
-from workbench.sim import bus as B
+from workbench.components import bus as B
 from workbench.commands import compare as logcompare
 from workbench.studies import matrix
 from workbench.scenario import read_toml
 from workbench.errors import WorkbenchError
 from workbench.components import CONTROLLERS, STEP_SIGNATURE, Fields, Model, Output, Spec
-from workbench.scenario.schema import Section
+from workbench.components.schema import Section
 from workbench.sim import simulate
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -12,7 +12,7 @@ PLUGIN = '''
 from typing import Literal
 import numba as nb
 from workbench.components import CONTROLLERS, STEP_SIGNATURE, Model, Output, Spec
-from workbench.scenario.schema import Section
+from workbench.components.schema import Section
 
 class Cfg(Section):
     type: Literal["ext-hold"] = "ext-hold"

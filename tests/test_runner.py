@@ -10,8 +10,8 @@ from workbench.components import (CONTROLLERS, SENSORS, STEP_SIGNATURE, Fields, 
                                   Output, Spec)
 from workbench.models.plant import simulate_siso
 from workbench.scenario import load_scenario, scenario_from_dict
-from workbench.scenario.schema import Section
-from workbench.sim import bus as B
+from workbench.components.schema import Section
+from workbench.components import bus as B
 from workbench.sim import simulate
 
 ROOT = __import__("pathlib").Path(__file__).resolve().parents[1]

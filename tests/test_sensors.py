@@ -8,7 +8,7 @@ import math
 import numpy as np
 import pytest
 
-from workbench.sim import bus as B
+from workbench.components import bus as B
 from workbench.models import kinematics as kin
 from workbench.scenario import ConfigError, scenario_from_dict
 from workbench.errors import WorkbenchError
@@ -19,7 +19,8 @@ from workbench.sensors.compass import CompassConfig
 from workbench.sensors.encoder import EncoderConfig
 from workbench.sensors.gyro import GyroConfig
 from workbench.sim import simulate
-from workbench.sim.build import Plant, build_one, build_plant
+from workbench.models.antenna import Plant, build_plant
+from workbench.sim.build import build_one
 
 G = np.array([0.0, 0.0, -9.80665])
 DEG = math.pi / 180

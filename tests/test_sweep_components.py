@@ -25,7 +25,7 @@ from typing import Literal
 import numba as nb
 
 from workbench.components import CONTROLLERS, STEP_SIGNATURE, Fields, Model, Output, Spec
-from workbench.scenario.schema import Section
+from workbench.components.schema import Section
 
 
 class Cfg(Section):

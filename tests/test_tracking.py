@@ -5,12 +5,12 @@ from typing import Literal
 import numba as nb
 import numpy as np
 
-from workbench.sim import bus as B
+from workbench.components import bus as B
 from workbench.scenario import scenario_from_dict
 import pytest
 
 from workbench.components import CONTROLLERS, STEP_SIGNATURE, Fields, Input, Model, Output, Spec
-from workbench.scenario.schema import Section
+from workbench.components.schema import Section
 from workbench.sim import simulate
 
 

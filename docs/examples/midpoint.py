@@ -7,8 +7,7 @@ import numpy as np
 
 from workbench import AXES
 from workbench.components import (ESTIMATORS, STEP_SIGNATURE, Fields, Input, Model, Output,
-                                  Scored, Spec)
-from workbench.scenario.schema import Section
+                                  Scored, Section, Spec)
 
 
 class MidpointConfig(Section):

@@ -28,7 +28,8 @@ def run(scenario, seconds: float) -> float:
     from workbench.models import vehicle as veh
     from controllers.cascade import cascade_gains
     from controllers.common import axis_models
-    from workbench.sim.build import build_plant, line_of_sight, rng_for
+    from workbench.models.antenna import build_plant, line_of_sight
+    from workbench.sim.build import rng_for
 
     cfg = scenario.config
     dt = 1.0 / cfg.rates.plant_hz

@@ -2,7 +2,12 @@
 
 Everything a component file needs::
 
-    from workbench.components import ESTIMATORS, STEP_SIGNATURE, Fields, Input, Model, Output, Spec
+    from workbench.components import (ESTIMATORS, STEP_SIGNATURE, Fields, Input, Model, Output,
+                                      Section, Spec)
+
+Below them: :mod:`.schema` (the building blocks of a config section), :mod:`.bus` (the loop
+block of the signal bus: what the loop writes, what sensors read), :mod:`.timebase` (rates and
+latencies on the plant step).
 """
 
 from workbench.components.contract import (KINDS, STEP_FUNCTION, STEP_SIGNATURE, Component,
@@ -10,7 +15,9 @@ from workbench.components.contract import (KINDS, STEP_FUNCTION, STEP_SIGNATURE,
 from workbench.components.registry import (CONTROLLERS, ESTIMATORS, FAULTS, REGISTRIES, SENSORS,
                                            TRACKERS, Registry, discover, load_module_file,
                                            load_plugins)
+from workbench.components.schema import Fraction, NonNegative, Positive, Section, rad
 
 __all__ = ["KINDS", "STEP_FUNCTION", "STEP_SIGNATURE", "Component", "Fields", "Input", "Model",
            "Output", "Scored", "Spec", "CONTROLLERS", "ESTIMATORS", "FAULTS", "REGISTRIES",
-           "SENSORS", "TRACKERS", "Registry", "discover", "load_module_file", "load_plugins"]
+           "SENSORS", "TRACKERS", "Registry", "discover", "load_module_file", "load_plugins",
+           "Fraction", "NonNegative", "Positive", "Section", "rad"]

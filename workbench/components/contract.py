@@ -3,7 +3,7 @@
 A component is one file (``estimators/kalman.py``, ``workbench/sensors/gyro.py`` …). It declares,
 in this order:
 
-1. its configuration section, a :class:`~workbench.scenario.schema.Section` with a ``type`` literal;
+1. its configuration section, a :class:`~workbench.components.schema.Section` with a ``type`` literal;
 2. a :class:`Spec`: its float parameters, integer parameters and state as named :class:`Fields`
    with sizes, the signals it reads (:class:`Input`, by name and width), what it writes
    (:class:`Output`: its own bus slot, or a signal of the loop such as the torque command) and

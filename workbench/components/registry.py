@@ -76,7 +76,7 @@ class Registry:
                  *, replace: bool = False) -> Callable:
         """Decorator registering ``build(cfg, ctx) -> Model`` as the component ``name``.
 
-        ``config`` is its section (a :class:`~workbench.scenario.schema.Section` whose ``type``
+        ``config`` is its section (a :class:`~workbench.components.schema.Section` whose ``type``
         literal is ``name``), ``spec`` its declared layout, ``step`` its compiled step
         (:data:`~workbench.components.contract.STEP_SIGNATURE`). Registering a name twice is an
         error unless ``replace`` (re-running a notebook cell).

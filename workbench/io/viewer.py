@@ -94,7 +94,7 @@ def _dh(log):
         return None
     try:
         from workbench.scenario import scenario_from_dict
-        from workbench.sim.build import build_plant
+        from workbench.models.antenna import build_plant
 
         return build_plant(scenario_from_dict(tomllib.loads(text)).config).dh
     except Exception:  # an older or foreign scenario: the default outline is still a fair picture

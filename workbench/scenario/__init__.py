@@ -3,18 +3,18 @@
 The first stage of the data flow (scenario → validated config → built components → compiled loop →
 record → KPIs / log → viewer). One module per concept:
 
-- :mod:`~workbench.scenario.schema` — the building blocks every section is made of;
+- :mod:`~workbench.components.schema` — the building blocks every section is made of;
 - :mod:`~workbench.scenario.sections` — the fixed sections (``[antenna]``, ``[site]`` …) and where
   the component sections are;
 - :mod:`~workbench.scenario.model` — the whole scenario's schema, assembled from the registries,
-  and :func:`validate` (with the load-time timing checks of :mod:`~workbench.scenario.timebase`);
+  and :func:`validate` (with the load-time timing checks of :mod:`~workbench.components.timebase`);
 - :mod:`~workbench.scenario.overrides` — ``--set key.path=value`` and switching a component's type;
 - :mod:`~workbench.scenario.messages` — a validation error as one line (:class:`ConfigError`);
 - :mod:`~workbench.scenario.load` — :func:`load_scenario`, :class:`Scenario` and the files a
   scenario refers to.
 
 The names below are imported from those modules when first asked for: the component modules
-import :mod:`workbench.scenario.schema` while the schema is being assembled from them.
+import :mod:`workbench.components.schema` while the schema is being assembled from them.
 """
 
 from pathlib import Path

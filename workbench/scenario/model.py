@@ -4,7 +4,7 @@
 (:mod:`workbench.scenario.sections`), the vehicle profiles and the components registered now
 (rebuilt when a registry changes). :func:`validate` checks raw data against it and then, while the
 error can still name the file, what needs the whole scenario: every update rate a whole fraction
-of the plant rate (the rule of :mod:`workbench.scenario.timebase`) and at least one plant step.
+of the plant rate (the rule of :mod:`workbench.components.timebase`) and at least one plant step.
 """
 
 from __future__ import annotations
@@ -18,10 +18,10 @@ from workbench.components.registry import CONTROLLERS, ESTIMATORS, SENSORS, TRAC
 from workbench.errors import WorkbenchError
 from workbench.models.vehicle import StaticVehicle, VehicleConfig
 from workbench.scenario.messages import ConfigError, dotted, format_error
-from workbench.scenario.schema import Positive, Section
+from workbench.components.schema import Positive, Section
 from workbench.scenario.sections import (Antenna, Compliance, Input, Log, Rates, Requirements,
                                          Satellite, Scoring, Site)
-from workbench.scenario.timebase import whole_fraction
+from workbench.components.timebase import whole_fraction
 from workbench.sensors.faults import Fault
 
 

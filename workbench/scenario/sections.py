@@ -15,7 +15,7 @@ import numpy as np
 from pydantic import Field, model_validator
 
 from workbench.components.registry import CONTROLLERS, ESTIMATORS, SENSORS, TRACKERS
-from workbench.scenario.schema import NonNegative, Positive, Section
+from workbench.components.schema import NonNegative, Positive, Section
 
 PerAxis = tuple[float, float, float]
 """Three values: azimuth, cross-level, elevation."""

@@ -46,9 +46,9 @@ from pydantic import Field, model_validator
 
 from workbench.components import Fields, Model, Output, Spec
 from workbench.models.kinematics_nb import DH_SIZE, DH_STRIDE, _cross, _identity, _link, rpy_to_matrix
-from workbench.scenario.schema import NonNegative, Positive, Section
+from workbench.components.schema import NonNegative, Positive, Section
 from workbench.sensors._noise import HEADER, noise_prepare
-from workbench.sim import bus as B
+from workbench.components import bus as B
 
 GM_ALLAN_PEAK = 0.6173642831444415
 """Peak of the Allan deviation of a first-order Gauss–Markov process, in units of its σ."""

@@ -13,7 +13,7 @@ import numba as nb
 import numpy as np
 
 from workbench.components import STEP_SIGNATURE, SENSORS
-from workbench.scenario.schema import NonNegative, Positive
+from workbench.components.schema import NonNegative, Positive
 from workbench.sensors._imu import G0, UG, InertialConfig, S, Vec3, build_imu, imu_motion, imu_spec, measure
 
 

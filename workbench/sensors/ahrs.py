@@ -20,9 +20,9 @@ import numpy as np
 
 from workbench.components import SENSORS, STEP_SIGNATURE, Fields, Model, Output, Spec
 from workbench.models.angles import wrap
-from workbench.scenario.schema import NonNegative, Positive, Section
+from workbench.components.schema import NonNegative, Positive, Section
 from workbench.sensors._noise import HEADER, noise_prepare
-from workbench.sim import bus as B
+from workbench.components import bus as B
 
 
 class AhrsConfig(Section):

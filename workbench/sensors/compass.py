@@ -21,9 +21,9 @@ from workbench.components import SENSORS, STEP_SIGNATURE, Fields, Model, Output,
 from workbench.errors import WorkbenchError
 from workbench.models.angles import wrap
 from workbench.models.kinematics_nb import DH_SIZE, dish_rotation, rpy_to_matrix
-from workbench.scenario.schema import NonNegative, Positive, Section
+from workbench.components.schema import NonNegative, Positive, Section
 from workbench.sensors._noise import HEADER, noise_prepare
-from workbench.sim import bus as B
+from workbench.components import bus as B
 
 
 class CompassConfig(Section):

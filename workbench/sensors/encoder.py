@@ -18,8 +18,8 @@ from pydantic import Field
 
 from workbench import AXES
 from workbench.components import SENSORS, STEP_SIGNATURE, Fields, Model, Output, Spec
-from workbench.scenario.schema import Positive, Section
-from workbench.sim import bus as B
+from workbench.components.schema import Positive, Section
+from workbench.components import bus as B
 
 Counts = Annotated[int, Field(ge=1)]
 

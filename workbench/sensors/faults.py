@@ -31,7 +31,7 @@ from pydantic import Field
 
 from workbench.components import FAULTS, STEP_SIGNATURE, Fields, Model, Spec
 from workbench.errors import WorkbenchError
-from workbench.scenario.schema import NonNegative, Positive, Section
+from workbench.components.schema import NonNegative, Positive, Section
 
 KINDS = {"dropout": 0, "stuck": 1, "gap": 2, "spike": 3, "saturation": 4, "glitch": 5}
 DROPOUT, STUCK, GAP, SPIKE, SATURATION, GLITCH = range(6)

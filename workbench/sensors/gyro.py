@@ -15,10 +15,10 @@ import numpy as np
 
 from workbench.components import STEP_SIGNATURE, SENSORS
 from workbench.models.kinematics_nb import rpy_to_matrix
-from workbench.scenario.schema import NonNegative, Positive
+from workbench.components.schema import NonNegative, Positive
 from workbench.sensors._imu import (DEG, EARTH_RATE, InertialConfig, I, P, S, Vec3, build_imu,
                                     imu_spec, measure_axes)
-from workbench.sim import bus as B
+from workbench.components import bus as B
 
 
 class GyroConfig(InertialConfig):

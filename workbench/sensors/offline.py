@@ -7,7 +7,7 @@ import numba as nb
 import numpy as np
 
 from workbench.components import STEP_FUNCTION
-from workbench.sim import bus as B
+from workbench.components import bus as B
 
 _F1, _F2, _I1 = nb.types.float64[::1], nb.types.float64[:, ::1], nb.types.int64[::1]
 
@@ -36,7 +36,7 @@ def drive_loop(step, f, i, s, every, truth, bus, k0, n, dt, out_offset, row0, ou
 
 def with_chain_truth(truth: np.ndarray, dh=None) -> np.ndarray:
     """Truth rows extended by ``R_vehicle_dish`` and the joint axes at their joint angles
-    (:data:`workbench.sim.bus.R_VD`, :data:`~workbench.sim.bus.JOINT_AXES`); ``dh``: a packed DH
+    (:data:`workbench.components.bus.R_VD`, :data:`~workbench.components.bus.JOINT_AXES`); ``dh``: a packed DH
     vector (default the paper's chain)."""
     from workbench.models.kinematics import DHParams
     from workbench.models.kinematics_nb import pack_dh
@@ -59,7 +59,7 @@ def drive(stage, truth, n: int, *, dt: float, k0: int = 0, chunk: int | None = N
         A freshly built sensor (e.g. from :func:`workbench.sim.build.build_stages`); its noise
         streams start at sample 0 and advance as it is driven.
     truth : array_like, shape (n, m) or (m,)
-        Loop-block rows (:mod:`workbench.sim.bus` offsets, ``m <= TRUTH_SIZE``), one per plant
+        Loop-block rows (:mod:`workbench.components.bus` offsets, ``m <= TRUTH_SIZE``), one per plant
         step, or one row held throughout; ``bus[TIME]`` is overwritten with ``k·dt``, and the
         chain columns are computed from the joint angles (:func:`with_chain_truth`, with ``dh``).
     n : int

@@ -6,7 +6,7 @@ update (zero-order hold). The command on ``tau_cmd`` reaches the plant ``latency
 
 Per step ``k`` (time ``t_k = k·dt``, state ``x_k``) the loop
 
-1. writes the loop block of the bus (:mod:`workbench.sim.bus`): ``x_k``, the vehicle motion at
+1. writes the loop block of the bus (:mod:`workbench.components.bus`): ``x_k``, the vehicle motion at
    ``t_k`` and the chain at the true angles,
 2. runs the due stages in their order — sensors, fault stages, estimators, trackers, controllers
    (each a compiled ``step(f, i, s, bus, k)`` called through :mod:`workbench.sim.dispatch`),
@@ -29,7 +29,7 @@ import workbench._numba_cache  # noqa: F401  (before any @njit: the one cache me
 from workbench.models.angles import wrap
 from workbench.models.kinematics_nb import chain_frames, rpy_rotation
 from workbench.models.plant.siso import net_torque, step_axis
-from workbench.sim import bus as B
+from workbench.components import bus as B
 from workbench.sim.dispatch import floats, ints, step_at
 
 
@@ -55,8 +55,8 @@ def _score_pointing(bus, R, pointing):
 @nb.njit(cache=True, inline="always")
 def chain_truth(dh, q0, q1, q2, out):
     """``R_vehicle_dish`` and the joint axes at the true angles into the loop block ``out`` (the
-    bus, or a truth row), at :data:`~workbench.sim.bus.R_VD` and
-    :data:`~workbench.sim.bus.JOINT_AXES`; returned too, as tuples."""
+    bus, or a truth row), at :data:`~workbench.components.bus.R_VD` and
+    :data:`~workbench.components.bus.JOINT_AXES`; returned too, as tuples."""
     R, z0, z1, z2 = chain_frames(dh, 0, q0, q1, q2)
     for c in range(9):
         out[B.R_VD + c] = R[c]

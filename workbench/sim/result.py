@@ -6,7 +6,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from workbench.sim import bus as B
+from workbench.components import bus as B
 
 
 @dataclass

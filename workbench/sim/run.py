@@ -17,10 +17,11 @@ from pathlib import Path
 import numpy as np
 
 from workbench.errors import Diverged, Terminated
-from workbench.scenario.timebase import every
-from workbench.sim import bus as B
+from workbench.components.timebase import every
+from workbench.components import bus as B
 from workbench.sim import build
-from workbench.sim.build import build_stages, line_of_sight, rng_for
+from workbench.models.antenna import line_of_sight
+from workbench.sim.build import build_stages, rng_for
 from workbench.sim.result import Result, make_result
 
 BATCH_CHUNK_SECONDS = 60.0

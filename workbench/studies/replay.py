@@ -27,7 +27,7 @@ import numba as nb
 import numpy as np
 
 import workbench._numba_cache  # noqa: F401  (before any @njit: cross-file stale-cache safety)
-from workbench.sim import bus as B
+from workbench.components import bus as B
 from workbench.errors import UnusedSignalWarning, WorkbenchError, read_user_file
 
 FORMATS = ("csv", "ros2", "workbench")

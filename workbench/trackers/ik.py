@@ -27,7 +27,7 @@ from workbench.components import STEP_SIGNATURE, TRACKERS, Fields, Input, Model,
 from workbench.errors import WorkbenchError
 from workbench.models.angles import wrap
 from workbench.models.kinematics_nb import ikine
-from workbench.scenario.schema import Positive, Section
+from workbench.components.schema import Positive, Section
 
 COLUMNS = tuple(f"target_{a}" for a in AXES) + tuple(f"rate_{a}" for a in AXES) + ("acquired",)
 
@@ -102,7 +102,7 @@ def tracker_step(f, i, s, bus, k):
                    "inverse kinematics of the line of sight under the vehicle attitude")
 def build_tracker(cfg: Tracking, ctx) -> Model:
     """The tracker: slot ``tracker`` (diagnostics) and the loop signal ``q_ref``."""
-    from workbench.sim.build import line_of_sight
+    from workbench.models.antenna import line_of_sight
 
     config = ctx.scenario.config
     params = {}

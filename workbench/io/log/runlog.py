@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 
 from workbench import AXES
-from workbench.sim import bus as B
+from workbench.components import bus as B
 
 
 def package_versions() -> dict:
