@@ -36,7 +36,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Annotated, Literal, Optional
+from typing import Annotated, Literal
 
 import numba as nb
 import numpy as np
@@ -63,9 +63,9 @@ from controllers.common import (
 )
 from workbench import AXES
 from workbench.components import CONTROLLERS, STEP_SIGNATURE, Fields, Input, Model, Output, Spec
+from workbench.components.schema import Positive, Section, rad
 from workbench.errors import WorkbenchError
 from workbench.models.kinematics_nb import DH_SIZE, chain_frames, solve_axes
-from workbench.components.schema import Positive, Section, rad
 
 COLUMNS = tuple(f"{g}_{a}" for g in ("error", "rate_ref", "rate", "rate_ff", "torque_i")
                 for a in AXES)
@@ -86,18 +86,18 @@ class CascadeConfig(ControllerBase):
     """Rate PI on the (inertial) gyro rate inside a position loop (:mod:`controllers.cascade`)."""
 
     type: Literal["cascade"] = "cascade"
-    position_gain_per_s: Optional[PerAxis] = None  # K_p [rad/s per rad]
-    position_integral_per_s2: Optional[PerAxisOrZero] = None  # K_pi
-    rate_gain_nms_per_rad: Optional[PerAxis] = None  # K_v [N·m per rad/s]
-    rate_integral_nm_per_rad: Optional[PerAxisOrZero] = None  # K_vi [N·m per rad of ∫e_ω dt]
-    design: Optional[CascadeDesign] = None
+    position_gain_per_s: PerAxis | None = None  # K_p [rad/s per rad]
+    position_integral_per_s2: PerAxisOrZero | None = None  # K_pi
+    rate_gain_nms_per_rad: PerAxis | None = None  # K_v [N·m per rad/s]
+    rate_integral_nm_per_rad: PerAxisOrZero | None = None  # K_vi [N·m per rad of ∫e_ω dt]
+    design: CascadeDesign | None = None
     rate_source: Literal["auto", "estimator", "gyro", "truth"] = "auto"
     gyro: str = "gyro"  # the dish gyro (rate_source "gyro")
-    base_gyro: Optional[str] = None  # default: the estimator's, else the one base-mounted gyro
+    base_gyro: str | None = None  # default: the estimator's, else the one base-mounted gyro
     feedforward: Literal["auto", "vehicle", "reference", "none"] = "auto"
     reference_filter_hz: Positive = 20.0
-    rate_limit_deg_s: Optional[Positive] = None  # bound on ω_ref (slewing during acquisition)
-    tracking_time_s: Optional[Positive] = None  # rate-integrator back-calculation; default K_v/K_vi
+    rate_limit_deg_s: Positive | None = None  # bound on ω_ref (slewing during acquisition)
+    tracking_time_s: Positive | None = None  # rate-integrator back-calculation; default K_v/K_vi
 
     @model_validator(mode="after")
     def _gains_or_design(self):
@@ -297,7 +297,7 @@ class CascadeReference:
         return u, terms
 
 
-def _base_gyro(cfg: CascadeConfig, ctx, rate_source: str) -> Optional[str]:
+def _base_gyro(cfg: CascadeConfig, ctx, rate_source: str) -> str | None:
     """The base gyro the rate and the feed-forward use (consistently), or ``None``."""
     sensors = ctx.scenario.config.sensors or {}
     est_cfg = ctx.scenario.config.estimator
@@ -365,8 +365,8 @@ def build_cascade(cfg: CascadeConfig, ctx) -> Model:
 
 def report(cfg: CascadeConfig, ctx):
     """Per-axis ``(gains dict, [LoopReport rate, LoopReport position])``."""
-    from controllers.synthesis import CascadeGains
     from controllers.report import cascade_reports
+    from controllers.synthesis import CascadeGains
 
     every, T, latency = timing(cfg, ctx)
     law = cascade_law(cfg, ctx.plant.params, ctx.dt, every, latency, "none")

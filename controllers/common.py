@@ -20,7 +20,7 @@ from __future__ import annotations
 import functools
 import math
 from dataclasses import dataclass
-from typing import Literal, Union
+from typing import Literal
 
 import numba as nb
 import numpy as np
@@ -28,13 +28,13 @@ import numpy as np
 import workbench._numba_cache  # noqa: F401  (before any @njit: cross-file stale-cache safety)
 from workbench import AXES
 from workbench.components import Input, Output
+from workbench.components.schema import NonNegative, Positive, Section
 from workbench.errors import WorkbenchError
 from workbench.models.angles import wrap
-from workbench.components.schema import NonNegative, Positive, Section
 
-PerAxis = Union[Positive, tuple[Positive, Positive, Positive]]
+PerAxis = Positive | tuple[Positive, Positive, Positive]
 """One value for every axis, or three (azimuth, cross-level, elevation)."""
-PerAxisOrZero = Union[NonNegative, tuple[NonNegative, NonNegative, NonNegative]]
+PerAxisOrZero = NonNegative | tuple[NonNegative, NonNegative, NonNegative]
 
 
 class ControllerBase(Section):

@@ -27,7 +27,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Literal, Optional, Union
+from typing import Literal
 
 import numba as nb
 import numpy as np
@@ -54,8 +54,16 @@ from controllers.common import (
     wrap,
 )
 from workbench import AXES
-from workbench.components import (CONTROLLERS, STEP_SIGNATURE, Fields, Input, Model, Output,
-                                  Scored, Spec)
+from workbench.components import (
+    CONTROLLERS,
+    STEP_SIGNATURE,
+    Fields,
+    Input,
+    Model,
+    Output,
+    Scored,
+    Spec,
+)
 from workbench.components.schema import NonNegative, Positive, rad
 
 COLUMNS = tuple(f"{g}_{a}" for g in ("angle", "rate", "error", "integral", "ff") for a in AXES)
@@ -67,8 +75,8 @@ class LqgConfig(ControllerBase, FeedforwardKeys):
     """LQR + Kalman filter per axis (see :mod:`controllers.lqg`)."""
 
     type: Literal["lqg"] = "lqg"
-    q: Union[Weights, tuple[Weights, Weights, Weights]] = BRYSON_Q  # diag weights [∫e, θ, ω]
-    r: Optional[PerAxis] = None  # torque weight [1/(N·m)²]; default 1/τ_max² (1/100 unlimited)
+    q: Weights | tuple[Weights, Weights, Weights] = BRYSON_Q  # diag weights [∫e, θ, ω]
+    r: PerAxis | None = None  # torque weight [1/(N·m)²]; default 1/τ_max² (1/100 unlimited)
     method: Literal["dlqr", "lqr"] = "dlqr"
     observer: Literal["dlqe", "estimator"] = "dlqe"
     angle_noise_deg: Positive = 0.002  # σ of the angle measurement (16-bit encoder ≈ 0.0016°)

@@ -24,7 +24,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Annotated, Literal, Optional
+from typing import Annotated, Literal
 
 import numba as nb
 import numpy as np
@@ -73,14 +73,14 @@ class PidConfig(ControllerBase, FeedforwardKeys):
     neither (then the default ``design``)."""
 
     type: Literal["pid"] = "pid"
-    kp_nm_per_rad: Optional[PerAxis] = None
-    ki_nm_per_rad_s: Optional[PerAxisOrZero] = None
-    kd_nms_per_rad: Optional[PerAxisOrZero] = None
-    design: Optional[PidDesign] = None
-    derivative_filter_hz: Optional[Positive] = None  # default: 10× crossover (≤ rate/5), or 100
+    kp_nm_per_rad: PerAxis | None = None
+    ki_nm_per_rad_s: PerAxisOrZero | None = None
+    kd_nms_per_rad: PerAxisOrZero | None = None
+    design: PidDesign | None = None
+    derivative_filter_hz: Positive | None = None  # default: 10× crossover (≤ rate/5), or 100
     b_weight: Fraction = 1.0  # setpoint weight on the P term
     anti_windup: Literal["back-calculation", "conditional", "none"] = "back-calculation"
-    tracking_time_s: Optional[Positive] = None  # back-calculation T_t; default √(T_i·T_d), or T_i
+    tracking_time_s: Positive | None = None  # back-calculation T_t; default √(T_i·T_d), or T_i
 
     @model_validator(mode="after")
     def _gains_or_design(self):
@@ -288,8 +288,8 @@ def build_pid(cfg: PidConfig, ctx) -> Model:
 
 def report(cfg: PidConfig, ctx):
     """Per-axis ``(gains dict, [LoopReport])`` for ``workbench design``."""
-    from controllers.synthesis import PidGains
     from controllers.report import pid_report
+    from controllers.synthesis import PidGains
 
     every, T, latency = timing(cfg, ctx)
     law = pid_law(cfg, ctx.plant.params, ctx.dt, every, latency)

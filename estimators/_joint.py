@@ -18,15 +18,13 @@ reproduces their estimates bit for bit.
 
 from __future__ import annotations
 
-from typing import Optional
-
 import numba as nb
 
 from workbench import AXES
 from workbench.components import Input, Output, Scored
+from workbench.components.schema import Positive, Section
 from workbench.errors import WorkbenchError
 from workbench.models.kinematics_nb import chain_frames, solve_axes
-from workbench.components.schema import Positive, Section
 
 COLUMNS = (tuple(f"angle_{a}" for a in AXES) + tuple(f"rate_{a}" for a in AXES)
            + tuple(f"bias_{a}" for a in AXES) + tuple(f"var_angle_{a}" for a in AXES))
@@ -40,10 +38,10 @@ SCORED = (Scored("angle", "q", angle=True), Scored("rate", "qd"))
 class JointInputs(Section):
     """The keys naming the sensors (and the rate) of a joint-angle estimator."""
 
-    rate_hz: Optional[Positive] = None  # default: the plant rate
+    rate_hz: Positive | None = None  # default: the plant rate
     encoder: str = "encoder"
     gyro: str = "gyro"
-    base_gyro: Optional[str] = None
+    base_gyro: str | None = None
 
 
 @nb.njit(cache=True, inline="always")

@@ -22,6 +22,7 @@ from dataclasses import dataclass
 
 import numba as nb
 import numpy as np
+
 import workbench._numba_cache  # noqa: F401  (before any @njit: cross-file stale-cache safety)
 
 

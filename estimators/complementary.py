@@ -12,8 +12,8 @@ import numba as nb
 from estimators._joint import INPUTS, OUTPUTS, SCORED, JointInputs, joint_measurements, period
 from estimators.axis import complementary_gain, complementary_step
 from workbench.components import ESTIMATORS, STEP_SIGNATURE, Fields, Model, Spec
-from workbench.models.kinematics_nb import DH_SIZE
 from workbench.components.schema import NonNegative, Positive
+from workbench.models.kinematics_nb import DH_SIZE
 
 
 class ComplementaryConfig(JointInputs):

@@ -15,11 +15,16 @@ import numba as nb
 import numpy as np
 
 from estimators._joint import INPUTS, OUTPUTS, SCORED, JointInputs, joint_measurements, period
-from estimators.axis import (STEADY_STEPS, STEADY_TOL, design_kalman, kalman_covariance_flat,
-                             kalman_state)
+from estimators.axis import (
+    STEADY_STEPS,
+    STEADY_TOL,
+    design_kalman,
+    kalman_covariance_flat,
+    kalman_state,
+)
 from workbench.components import ESTIMATORS, STEP_SIGNATURE, Fields, Model, Spec
-from workbench.models.kinematics_nb import DH_SIZE
 from workbench.components.schema import NonNegative, Positive, rad
+from workbench.models.kinematics_nb import DH_SIZE
 
 
 class KalmanConfig(JointInputs):

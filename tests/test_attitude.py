@@ -11,13 +11,18 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
-from hypothesis import strategies as st
+from hypothesis import given, settings, strategies as st
 from scipy.spatial.transform import Rotation
 from scipy.stats import chi2
 
-from estimators.attitude import (EkfParams, bench_attitude, ekf_attitude, mahony_attitude,
-                                 run_attitude, tilt_quaternion)
+from estimators.attitude import (
+    EkfParams,
+    bench_attitude,
+    ekf_attitude,
+    mahony_attitude,
+    run_attitude,
+    tilt_quaternion,
+)
 from workbench.errors import ParameterError, WorkbenchError
 from workbench.io.imu import read_imu_csv
 from workbench.scoring.orientation import error_angles, error_quaternion, orientation_errors

@@ -3,14 +3,12 @@
 import json
 import subprocess
 import sys
+from pathlib import Path
 
 import pytest
 
-from pathlib import Path
-
 from workbench import __version__
 from workbench.commands.main import build_parser, main
-
 
 SHIP = str(Path(__file__).resolve().parents[1] / "scenarios" / "ship_tracking.toml")
 

@@ -15,17 +15,17 @@ import numpy as np
 import pytest
 from scipy.linalg import expm
 
+from controllers import cascade
 from controllers.cascade import CascadeReference, cascade_law
 from controllers.common import AxisModel, axis_models
-from controllers.synthesis import design_cascade, design_pid
-from controllers.report import pid_report
 from controllers.lqg import LqgReference, lqg_law
 from controllers.pid import PidReference, pid_law
+from controllers.report import pid_report
+from controllers.synthesis import design_cascade, design_pid
 from workbench.components import bus as B
-from workbench.scenario import ConfigError, scenario_from_dict
 from workbench.models.plant.friction import law_code
 from workbench.models.plant.siso import step_axis
-from controllers import cascade
+from workbench.scenario import ConfigError, scenario_from_dict
 from workbench.sim import simulate
 from workbench.sim.build import build_stages
 
@@ -190,7 +190,7 @@ def test_pid_closed_loop_has_the_designed_poles():
                                     "design": {"crossover_hz": 8.0, "phase_margin_deg": 50.0}})
     law = pid_law(cfg, ctx.plant.params, ctx.dt, 1, 0)
     T = law.T
-    phis, gams = zip(*(zoh(J[a], b[a], T) for a in range(3)))
+    phis, gams = zip(*(zoh(J[a], b[a], T) for a in range(3)), strict=True)
     r = np.radians([0.2, -0.1, 0.15])  # small: no saturation, the loop stays linear
     traj = _linear_run(ctrl, phis, gams, 1500, r)
     models = axis_models(ctx.plant.params, T, 0.0)
@@ -229,11 +229,11 @@ def test_cascade_closed_loop_has_the_designed_poles():
                                "design": {"position_integral_ratio": 0.1}})
     law = cascade_law(cfg, ctx.plant.params, ctx.dt, 1, 0, "none")
     T = law.T
-    phis, gams = zip(*(zoh(J[a], b[a], T) for a in range(3)))
+    phis, gams = zip(*(zoh(J[a], b[a], T) for a in range(3)), strict=True)
     r = np.radians([0.02, 0.01, -0.015])  # small: the loop stays linear (K_p·K_v·r < τ_max)
     traj = _linear_run(ctrl, phis, gams, 800, r)
-    from controllers.synthesis import CascadeGains
     from controllers.report import cascade_reports
+    from controllers.synthesis import CascadeGains
 
     for a in range(3):
         def step(x, ra=0.0):  # x = [θ, ω, I_v, I_p]
@@ -263,7 +263,7 @@ def test_lqg_closed_loop_poles_are_the_regulator_and_kalman_poles(latency_s):
     lat = int(round(latency_s / ctx.dt))
     law = lqg_law(cfg, ctx.plant.params, ctx.dt, 1, lat)
     T, n = law.T, law.n
-    phis, gams = zip(*(zoh(J[a], b[a], T) for a in range(3)))
+    phis, gams = zip(*(zoh(J[a], b[a], T) for a in range(3)), strict=True)
     x0 = 0.1 * np.array([[0.01, 0.05], [-0.005, 0.02], [0.004, -0.03]])  # no saturation
     traj = _linear_run(ctrl, phis, gams, 1200, np.zeros(3), x0, latency=lat)
     for a in range(3):

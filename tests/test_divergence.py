@@ -9,14 +9,13 @@ import numba as nb
 import numpy as np
 import pytest
 
-from workbench.components import bus as B
 from workbench.commands.main import main
-from workbench.scenario import scenario_from_dict
+from workbench.components import CONTROLLERS, STEP_SIGNATURE, Fields, Model, Output, Spec, bus as B
+from workbench.components.schema import Section
 from workbench.errors import Diverged, StabilityWarning
 from workbench.io.log import read_log
 from workbench.models.plant.siso import RK4_REAL_STABILITY, pack_params, stable_step, stiffness
-from workbench.components import CONTROLLERS, STEP_SIGNATURE, Fields, Model, Output, Spec
-from workbench.components.schema import Section
+from workbench.scenario import scenario_from_dict
 from workbench.sim import simulate, simulate_many
 
 

@@ -4,8 +4,14 @@ import numpy as np
 import pytest
 from scipy.stats import chi2
 
-from estimators.axis import (complementary_gain, complementary_run, design_kalman, kalman_run,
-                             kalman_step, reference_filter)
+from estimators.axis import (
+    complementary_gain,
+    complementary_run,
+    design_kalman,
+    kalman_run,
+    kalman_step,
+    reference_filter,
+)
 
 DT = 1e-3
 

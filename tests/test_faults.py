@@ -7,8 +7,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from workbench.scenario import load_scenario, scenario_from_dict
 from workbench.errors import WorkbenchError
+from workbench.scenario import load_scenario, scenario_from_dict
 from workbench.sim import simulate
 
 ROOT = Path(__file__).resolve().parents[1]

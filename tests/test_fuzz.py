@@ -23,14 +23,13 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings
-from hypothesis import strategies as st
+from hypothesis import HealthCheck, given, settings, strategies as st
 
-from workbench.scenario import load_scenario, validate
-from workbench.io.csvio import read_table
 from workbench.errors import WorkbenchError
+from workbench.io.csvio import read_table
 from workbench.io.imu import read_imu_csv
 from workbench.io.log import info, read_log
+from workbench.scenario import load_scenario, validate
 from workbench.studies.replay import load_imu, sniff_format
 
 ROOT = Path(__file__).resolve().parents[1]

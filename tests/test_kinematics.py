@@ -2,15 +2,15 @@
 differences, published look-angle examples, closed-form geometry)."""
 
 import math
+from dataclasses import FrozenInstanceError
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
-from hypothesis import strategies as st
+from hypothesis import given, settings, strategies as st
 from scipy.spatial.transform import Rotation
 
-from workbench.models import kinematics as k
 from workbench.errors import ParameterError
+from workbench.models import kinematics as k
 
 PI = math.pi
 RAD = math.radians
@@ -37,7 +37,7 @@ def tab2(d1=0.4):
 def ref_frames(q, d1=0.4):
     """[T_0_0, T_0_1, T_0_2, T_0_3] by eq. (4), one joint at a time."""
     frames = [np.eye(4)]
-    for qi, (a, d, alpha, off) in zip(q, tab2(d1)):
+    for qi, (a, d, alpha, off) in zip(q, tab2(d1), strict=True):
         frames.append(frames[-1] @ eq3_rot(qi + off, d) @ eq3_twist(a, alpha))
     return frames
 
@@ -166,7 +166,7 @@ def test_world_angular_velocity_against_finite_differences():
     got = k.angular_velocity_world(q, qd, v, vd)
     for i in range(30):
         def R(t):
-            return ref_R_world_vehicle(v[i] + t * vd[i]) @ ref_fkine(q[i] + t * qd[i])[:3, :3]
+            return ref_R_world_vehicle(v[i] + t * vd[i]) @ ref_fkine(q[i] + t * qd[i])[:3, :3]  # noqa: B023
         Rdot = (R(h) - R(-h)) / (2 * h)
         np.testing.assert_allclose(got[i], vee(Rdot @ R(0).T), atol=1e-8)
 
@@ -254,7 +254,7 @@ def test_ikine_round_trip_grid():
         assert q.shape == dirs.shape
         assert np.all((q > -PI) & (q <= PI))
         Rw = ref_R_world_vehicle(v)
-        for d, qi in zip(dirs, q):
+        for d, qi in zip(dirs, q, strict=True):
             b = Rw @ ref_fkine(qi)[:3, 2]
             assert angle_between(b, d) < 1e-9
             d_base = Rw.T @ d
@@ -296,7 +296,7 @@ def test_ikine_keyhole_any_held_azimuth_points_exactly_and_avoids_joint2_singula
     dirs = np.stack([np.cos(el) * np.cos(az), np.cos(el) * np.sin(az), np.sin(el)], -1)
     q = k.ikine(dirs, np.zeros(3), azimuth_hold=hold)
     np.testing.assert_allclose(q[:, 0], k.wrap_angle(hold), atol=1e-15)
-    for d, qi in zip(dirs, q):
+    for d, qi in zip(dirs, q, strict=True):
         F = ref_frames(qi)
         assert angle_between(F[-1][:3, 2], d) < 1e-9
         # The (q2, q3) singularity is target parallel to the joint-2 axis: >= 35 deg away here.
@@ -316,7 +316,7 @@ def test_wrap_angle():
 def test_dhparams_frozen_and_read_only():
     dh = k.DHParams.paper(0.7)
     assert dh.d[0] == 0.7
-    with pytest.raises(Exception):
+    with pytest.raises(FrozenInstanceError):
         dh.d = np.zeros(3)
     with pytest.raises(ValueError):
         dh.alpha[0] = 1.0

@@ -3,10 +3,15 @@
 import numpy as np
 import pytest
 
-from workbench.scoring.compliance import MuteLogic, check, evaluate, transmit_state
 from workbench.errors import ParameterError
-from workbench.scoring.kpi import (acquisition_time, compliance_kpis, pointing_kpis, run_kpis,
-                           torque_kpis)
+from workbench.scoring.compliance import MuteLogic, check, evaluate, transmit_state
+from workbench.scoring.kpi import (
+    acquisition_time,
+    compliance_kpis,
+    pointing_kpis,
+    run_kpis,
+    torque_kpis,
+)
 
 DT = 1e-3
 T = np.arange(5000) * DT  # 5 s at 1 kHz, t_k = k·dt exactly as the runner makes them
@@ -136,7 +141,7 @@ def test_chunked_mute_logic_equals_the_whole_trace():
     whole = transmit_state(T, e, mute_delay_s=0.03, resume_dwell_s=0.02)
     logic = MuteLogic(mute_delay_s=0.03, resume_dwell_s=0.02)
     cuts = [0, 1, 37, 1030, 1031, 2500, T.size]
-    parts = [logic.update(T[a:b], e[a:b]) for a, b in zip(cuts[:-1], cuts[1:])]
+    parts = [logic.update(T[a:b], e[a:b]) for a, b in zip(cuts[:-1], cuts[1:], strict=True)]
     assert np.array_equal(np.concatenate(parts), whole) and whole.min() == 0
 
 

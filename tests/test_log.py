@@ -9,15 +9,23 @@ import sys
 from pathlib import Path
 
 import numpy as np
-from scipy.spatial.transform import Rotation
 import pytest
+from scipy.spatial.transform import Rotation
 
 from workbench import AXES
-from workbench.errors import ParameterError, WorkbenchError
-from workbench.models.kinematics import DHParams, joint_frames, rpy_matrix
-from workbench.io.log import TOPICS, Recorder, bench_logging, format_info, info, read_log
-from workbench.io.log import scene, wire
 from workbench.bench.logging import synthetic_run
+from workbench.errors import ParameterError, WorkbenchError
+from workbench.io.log import (
+    TOPICS,
+    Recorder,
+    bench_logging,
+    format_info,
+    info,
+    read_log,
+    scene,
+    wire,
+)
+from workbench.models.kinematics import DHParams, joint_frames, rpy_matrix
 
 N = 3000
 BATCH = 1000
@@ -151,7 +159,8 @@ def test_frames_follow_other_dh_parameters():
         R = R @ _matrix(quat)
         np.testing.assert_allclose(R, F[:, k, :3, :3], atol=1e-12)
         np.testing.assert_allclose(p, F[:, k, :3, 3], atol=1e-12)
-    np.testing.assert_allclose(_matrix(Rotation.from_euler("ZYX", np.asarray(q)[..., ::-1]).as_quat(scalar_first=True)), rpy_matrix(q), atol=1e-13)
+    want = Rotation.from_euler("ZYX", np.asarray(q)[..., ::-1]).as_quat(scalar_first=True)
+    np.testing.assert_allclose(_matrix(want), rpy_matrix(q), atol=1e-13)
 
 
 def test_frame_transform_encoder_matches_protobuf_for_all_varint_widths():
@@ -369,7 +378,7 @@ def test_rerun_checks_converts_and_sees_transforms(log_path, run, tmp_path):
     children = [c[0] for c in tf["Transform3D:child_frame"]]
     assert len(children) == 5 * N
     assert set(children) == {"vehicle", "azimuth", "cross_level", "elevation", "line_of_sight"}
-    parents = dict(zip(children, (p[0] for p in tf["Transform3D:parent_frame"])))
+    parents = dict(zip(children, (p[0] for p in tf["Transform3D:parent_frame"]), strict=True))
     assert parents["elevation"] == "cross_level" and parents["vehicle"] == "world"
     i = children.index("azimuth", 5 * 1234)  # tick 1234
     F = joint_frames(run["q"][1234])

@@ -8,14 +8,13 @@ import numba as nb
 import numpy as np
 import pytest
 
-from workbench.components import bus as B
 from workbench.commands import compare as logcompare
-from workbench.studies import matrix
-from workbench.scenario import read_toml
-from workbench.errors import WorkbenchError
 from workbench.components import CONTROLLERS, STEP_SIGNATURE, Fields, Model, Output, Spec
 from workbench.components.schema import Section
+from workbench.errors import WorkbenchError
+from workbench.scenario import read_toml
 from workbench.sim import simulate
+from workbench.studies import matrix
 
 ROOT = Path(__file__).resolve().parents[1]
 BENCH = ROOT / "scenarios" / "estimator_bench.toml"
@@ -160,7 +159,7 @@ def test_summarise_skips_missing_values_and_counts_them():
 def two_logs(tmp_path_factory):
     d = tmp_path_factory.mktemp("logs")
     out = []
-    for e, c, scenario in matrix.scenarios(BENCH, ["kalman"], ["none", "test-dither"], SHORT):
+    for _e, c, scenario in matrix.scenarios(BENCH, ["kalman"], ["none", "test-dither"], SHORT):
         path = d / f"bench-{c}.mcap"
         out.append((path, simulate(scenario, path, keep=True)))
     return out

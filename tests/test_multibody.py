@@ -18,7 +18,12 @@ import pytest
 from workbench.errors import ParameterError
 from workbench.models.plant.mechanism import Body, Mechanism, paper_tab1, siso_inertias
 from workbench.models.plant.multibody import (
-    NativeSimulator, build_model, karnopp_band, mass_matrix, mjcf, simulate_multibody,
+    NativeSimulator,
+    build_model,
+    karnopp_band,
+    mass_matrix,
+    mjcf,
+    simulate_multibody,
     simulate_native,
 )
 
@@ -213,7 +218,7 @@ def test_kinetic_energy_conserved_without_friction():
     mech = tab1(coulomb=0.0, damping=0.0)
     q0, qd0 = np.array([0.3, -0.8, 1.1]), np.array([0.7, -1.1, 1.3])
     q, qd = simulate_multibody(mech, np.zeros((2000, 3)), q0=q0, qd0=qd0)
-    energy = np.array([0.5 * v @ M_closed(x) @ v for x, v in zip(q, qd)])
+    energy = np.array([0.5 * v @ M_closed(x) @ v for x, v in zip(q, qd, strict=True)])
     e0 = 0.5 * qd0 @ M_closed(q0) @ qd0
     assert np.abs(energy / e0 - 1).max() < 1e-9
     assert np.ptp(q[:, 1]) > 1.0  # the coupled motion was really exercised

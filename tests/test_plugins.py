@@ -3,7 +3,6 @@ or a log never selects code to import or run."""
 
 import subprocess
 import sys
-import textwrap
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -6,14 +6,14 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-
 from ros2_imu import IMU_MSGDEF
+
 from workbench.commands.main import main
-from workbench.scenario import scenario_from_dict
 from workbench.errors import WorkbenchError
 from workbench.io.log import read_log
-from workbench.studies.replay import load_imu, replay_run_log
+from workbench.scenario import scenario_from_dict
 from workbench.sim import simulate
+from workbench.studies.replay import load_imu, replay_run_log
 
 SENSORS = {"gyro": {"type": "gyro", "mount": "dish", "rate_hz": 500, "arw_deg_per_sqrt_h": 0.1,
                     "bias_deg_per_h": [30, -20, 10], "bias_instability_deg_per_h": 5},
@@ -97,9 +97,9 @@ def test_ros2_bag_import_round_trips(tmp_path):
                               "frame_id": "imu"},
                    "orientation": {"w": q[k, 0], "x": q[k, 1], "y": q[k, 2], "z": q[k, 3]},
                    "orientation_covariance": [0.0] * 9,
-                   "angular_velocity": dict(zip("xyz", gyro[k])),
+                   "angular_velocity": dict(zip("xyz", gyro[k], strict=True)),
                    "angular_velocity_covariance": [0.0] * 9,
-                   "linear_acceleration": dict(zip("xyz", accel[k])),
+                   "linear_acceleration": dict(zip("xyz", accel[k], strict=True)),
                    "linear_acceleration_covariance": [0.0] * 9}
             writer.write_message("/imu", schema, msg, log_time=int(t[k] * 1e9))
         writer.finish()

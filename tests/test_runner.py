@@ -1,17 +1,25 @@
 """The runner: determinism, multirate and latency through the component slots, physics."""
 
+from typing import Literal
+
 import numba as nb
 import numpy as np
 import pytest
 
-from typing import Literal
-
-from workbench.components import (CONTROLLERS, SENSORS, STEP_SIGNATURE, Fields, Input, Model,
-                                  Output, Spec)
+from workbench.components import (
+    CONTROLLERS,
+    SENSORS,
+    STEP_SIGNATURE,
+    Fields,
+    Input,
+    Model,
+    Output,
+    Spec,
+    bus as B,
+)
+from workbench.components.schema import Section
 from workbench.models.plant import simulate_siso
 from workbench.scenario import load_scenario, scenario_from_dict
-from workbench.components.schema import Section
-from workbench.components import bus as B
 from workbench.sim import simulate
 
 ROOT = __import__("pathlib").Path(__file__).resolve().parents[1]

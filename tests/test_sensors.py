@@ -9,9 +9,10 @@ import numpy as np
 import pytest
 
 from workbench.components import bus as B
-from workbench.models import kinematics as kin
-from workbench.scenario import ConfigError, scenario_from_dict
 from workbench.errors import WorkbenchError
+from workbench.models import kinematics as kin
+from workbench.models.antenna import Plant, build_plant
+from workbench.scenario import ConfigError, scenario_from_dict
 from workbench.sensors import drive
 from workbench.sensors._imu import FLICKER_FLOOR, GM_ALLAN_PEAK, GM_ALLAN_PEAK_TAU
 from workbench.sensors.accelerometer import AccelerometerConfig
@@ -19,7 +20,6 @@ from workbench.sensors.compass import CompassConfig
 from workbench.sensors.encoder import EncoderConfig
 from workbench.sensors.gyro import GyroConfig
 from workbench.sim import simulate
-from workbench.models.antenna import Plant, build_plant
 from workbench.sim.build import build_one
 
 G = np.array([0.0, 0.0, -9.80665])

@@ -178,8 +178,13 @@ def test_tune_on_the_cluster(cluster, tmp_path, capsys):
 
 
 def test_dask_workers_load_the_components_file_of_the_sweep(cluster, tmp_path):
-    from test_sweep_components import (CONTROLLER, GRID, REGISTER,
-                                       assert_rows_are_the_direct_runs, scenario_file)
+    from test_sweep_components import (
+        CONTROLLER,
+        GRID,
+        REGISTER,
+        assert_rows_are_the_direct_runs,
+        scenario_file,
+    )
 
     from workbench.components.registry import CONTROLLERS, load_module_file
     from workbench.studies.sweep import run_sweep

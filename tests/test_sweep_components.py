@@ -76,7 +76,7 @@ def assert_rows_are_the_direct_runs(res, path):
     assert len(res.rows) == 2 and res.failed == 0
     kpis = {t: direct_kpis(path, t) for t in ("0.1", "0.5")}
     assert kpis["0.1"]["pointing_error_p95_deg"] != kpis["0.5"]["pointing_error_p95_deg"]
-    for (point, seed), row in res.rows.items():
+    for row in res.rows.values():
         assert row["status"] == "ok", row["error"]
         want = kpis[row["controller.torque_nm"]]
         for key, value in want.items():

@@ -4,13 +4,11 @@ from typing import Literal
 
 import numba as nb
 import numpy as np
-
-from workbench.components import bus as B
-from workbench.scenario import scenario_from_dict
 import pytest
 
 from workbench.components import CONTROLLERS, STEP_SIGNATURE, Fields, Input, Model, Output, Spec
 from workbench.components.schema import Section
+from workbench.scenario import scenario_from_dict
 from workbench.sim import simulate
 
 

@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 from pydantic import ValidationError
 
-from workbench.models import vehicle as vh
 from workbench.errors import WorkbenchError
+from workbench.models import vehicle as vh
 from workbench.models.kinematics import rpy_matrix
 
 RAD = math.radians
@@ -113,7 +113,7 @@ def test_ship_amplitude_period_and_heading():
     s = m.sample(t)
     yaw0 = math.pi / 2 - RAD(30)
     series = [s.rpy[:, 0], s.rpy[:, 1], s.rpy[:, 2] - yaw0, s.position_world[:, 2]]
-    for x, amp, period in zip(series, [RAD(25), RAD(15), RAD(8), 2.0], [8.0, 6.0, 15.0, 9.0]):
+    for x, amp, period in zip(series, [RAD(25), RAD(15), RAD(8), 2.0], [8.0, 6.0, 15.0, 9.0], strict=True):
         assert np.max(np.abs(x)) == pytest.approx(amp, rel=1e-3)
         f = np.fft.rfftfreq(t.size, dt)
         assert f[np.argmax(np.abs(np.fft.rfft(x)))] == pytest.approx(1 / period, abs=2 / T)

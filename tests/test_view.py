@@ -14,11 +14,11 @@ import pytest
 rr_chunk = pytest.importorskip("rerun.chunk")
 
 from workbench import AXES  # noqa: E402
-from workbench.scenario import load_scenario  # noqa: E402
 from workbench.errors import WorkbenchError  # noqa: E402
 from workbench.io.log import Recorder, read_log, scene  # noqa: E402
-from workbench.sim import simulate  # noqa: E402
 from workbench.io.viewer import APP_ID, TIMELINE, main  # noqa: E402
+from workbench.scenario import load_scenario  # noqa: E402
+from workbench.sim import simulate  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 SCENARIO = ROOT / "scenarios" / "ship_tracking.toml"

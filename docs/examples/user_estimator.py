@@ -55,8 +55,17 @@ from typing import Literal
 import numba as nb
 import numpy as np
 
-from workbench.components import (STEP_SIGNATURE, Fields, Input, Model, Output, Positive, Scored,
-                                  Section, Spec)
+from workbench.components import (
+    STEP_SIGNATURE,
+    Fields,
+    Input,
+    Model,
+    Output,
+    Positive,
+    Scored,
+    Section,
+    Spec,
+)
 
 
 class AlphaBetaConfig(Section):

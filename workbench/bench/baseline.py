@@ -23,11 +23,10 @@ def run(scenario, seconds: float) -> float:
     over the second half (a check that this loop tracks too)."""
     import control as ct
 
-    from estimators.axis import design_kalman, reference_filter
-    from workbench.models import kinematics as kin
-    from workbench.models import vehicle as veh
     from controllers.cascade import cascade_gains
     from controllers.common import axis_models
+    from estimators.axis import design_kalman, reference_filter
+    from workbench.models import kinematics as kin, vehicle as veh
     from workbench.models.antenna import build_plant, line_of_sight
     from workbench.sim.build import rng_for
 

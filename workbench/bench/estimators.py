@@ -16,8 +16,13 @@ from workbench.bench.harness import Context, Result, entry, median_time, with_ta
 def _bench_estimators(ctx: Context) -> list[Result]:
     """Samples/s of each estimator; per-axis filters count one sample per axis update."""
     from estimators.attitude import bench_attitude
-    from estimators.axis import (complementary_gain, complementary_run, design_kalman,
-                                 kalman_run, reference_filter)
+    from estimators.axis import (
+        complementary_gain,
+        complementary_run,
+        design_kalman,
+        kalman_run,
+        reference_filter,
+    )
 
     rng = np.random.default_rng(0)
     dt = 1e-3

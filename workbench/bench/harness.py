@@ -26,8 +26,8 @@ import math
 import os
 import platform
 import time
+from collections.abc import Callable
 from dataclasses import asdict, dataclass
-from typing import Callable
 
 import numba
 import numpy as np
@@ -60,7 +60,7 @@ class Result:
 @dataclass
 class _Entry:
     name: str
-    fn: Callable[["Context"], list[Result]]
+    fn: Callable[[Context], list[Result]]
     help: str
 
 

@@ -105,10 +105,10 @@ def _bench_logging(ctx: Context) -> list[Result]:
         scenario = scenario_from_dict(d, "ship_tracking")
         with tempfile.TemporaryDirectory(prefix="wb-bench-") as tmp:
             log = Path(tmp) / "run.mcap"
-            logged = median_time(lambda: simulate(scenario, log, keep=False, overwrite=True),
+            logged = median_time(lambda: simulate(scenario, log, keep=False, overwrite=True),  # noqa: B023 - timed here
                                  reps)
             size = log.stat().st_size
-        bare = median_time(lambda: simulate(scenario, None, keep=False), reps)
+        bare = median_time(lambda: simulate(scenario, None, keep=False), reps)  # noqa: B023 - timed here
         base = Result(f"{label}run_no_log_realtime_factor", 60.0 / bare, "x")
         res = Result(f"{label}logging_realtime_factor", 60.0 / logged, "x", base.name,
                      bare / logged)

@@ -16,7 +16,6 @@ from pathlib import Path
 from workbench.bench.harness import Context, Result, entry, with_target
 from workbench.errors import WorkbenchError
 
-
 _PEAK_RSS = """
 import runpy, sys
 try:  # as `python -m workbench ...`

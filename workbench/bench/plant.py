@@ -30,7 +30,7 @@ def python_rk4_reference(tau, dt, J, b, T):
 
         def acc(v_, u_):
             s = (v_ > 0) - (v_ < 0)
-            return (u_ - bi * v_ - Ti * s) / Ji
+            return (u_ - bi * v_ - Ti * s) / Ji  # noqa: B023 - called within this axis' loop
 
         for k in range(steps):
             u = float(tau[k, ax])
@@ -101,7 +101,7 @@ def _bench_batch(ctx: Context) -> list[Result]:
         J = rng.uniform(0.5, 3.0, (n, 3))
         T = rng.uniform(0.5, 10.0, (n, 3))
         out = (np.empty((n, steps, 3)), np.empty((n, steps, 3)))
-        secs = median_time(lambda: simulate_siso(tau, dt, J, 0.2, T, out=out),
+        secs = median_time(lambda: simulate_siso(tau, dt, J, 0.2, T, out=out),  # noqa: B023 - timed here
                            max(3, ctx.repeats // 3))
         rate = n * steps * 3 / secs
         name = "batch_axis_steps_per_s" if n == sizes[-1] else f"batch_axis_steps_per_s[{n}]"

@@ -114,7 +114,7 @@ def overlay_plot(runs: list[dict], path) -> Path:
     import matplotlib.pyplot as plt
 
     fig, (lin, log) = plt.subplots(2, 1, figsize=(10, 6.5), sharex=True, constrained_layout=True)
-    for name, r in zip(labels([r["path"] for r in runs]), runs):
+    for name, r in zip(labels([r["path"] for r in runs]), runs, strict=True):
         lin.plot(r["t"], r["error_deg"], lw=0.8, label=name)
         # A perfect sample (0°) has no logarithm; 1 µdeg is far below anything that matters.
         log.semilogy(r["t"], np.maximum(r["error_deg"], 1e-6), lw=0.8, label=name)

@@ -17,7 +17,6 @@ from __future__ import annotations
 import json
 import math
 
-from workbench import AXES
 from workbench.commands._options import options
 from workbench.errors import WorkbenchError
 
@@ -160,7 +159,7 @@ def plot_report(result: dict, path) -> None:
     for col, (name, ax) in enumerate(axes):
         mag_ax, ph_ax, step_ax = grid[:, col]
         t_end = 0.0
-        for r, style in zip(ax["reports"], ("-", "--", ":")):
+        for r, style in zip(ax["reports"], ("-", "--", ":"), strict=False):
             T = r.loop.dt
             f = np.logspace(-1, math.log10(0.4995 / T), 1500)
             w = 2 * math.pi * f
@@ -177,7 +176,7 @@ def plot_report(result: dict, path) -> None:
             slowest = min((abs(np.log(complex(z))) / T for z in r.poles if abs(z) > 1e-9),
                           default=1.0)
             t_end = max(t_end, min(5.0, max(0.3, 8.0 / slowest)))
-        for r, style in zip(ax["reports"], ("-", "--", ":")):
+        for r, style in zip(ax["reports"], ("-", "--", ":"), strict=False):
             T = r.closed.dt
             resp = ct.step_response(r.closed, T=np.arange(int(round(t_end / T)) + 1) * T)
             step_ax.plot(resp.time, np.squeeze(resp.outputs), style,

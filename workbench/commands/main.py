@@ -21,8 +21,22 @@ import argparse
 import sys
 
 from workbench import __version__
-from workbench.commands import (bench, check, compare, compare_estimators, design, info, matrix,
-                                replay, reproduce, run, sweep, tune, validate, view)
+from workbench.commands import (
+    bench,
+    check,
+    compare,
+    compare_estimators,
+    design,
+    info,
+    matrix,
+    replay,
+    reproduce,
+    run,
+    sweep,
+    tune,
+    validate,
+    view,
+)
 from workbench.errors import WorkbenchError
 
 COMMANDS = (validate, run, info, view, replay, compare_estimators, matrix, compare, design, check,
@@ -33,7 +47,7 @@ COMMANDS = (validate, run, info, view, replay, compare_estimators, matrix, compa
 class _Parser(argparse.ArgumentParser):
     """argparse, but a usage mistake is one ``error:`` line and exit status 2."""
 
-    def error(self, message):  # noqa: D401 - argparse API
+    def error(self, message):
         raise WorkbenchError(f"{message} (see `{self.prog} --help`)")
 
 

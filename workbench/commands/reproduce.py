@@ -45,9 +45,9 @@ def main(log_path, sets=(), out=None) -> int:
 
     import numpy as np
 
-    from workbench.scenario import scenario_from_dict
     from workbench.io.log import read_log
     from workbench.io.log.runlog import package_versions
+    from workbench.scenario import scenario_from_dict
     from workbench.sim import simulate
 
     original = read_log(log_path)

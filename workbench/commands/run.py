@@ -7,6 +7,8 @@ and the overrides, chooses the log path (``logs/<scenario>-<UTC time>.mcap`` unl
 
 from __future__ import annotations
 
+from datetime import UTC
+
 from workbench.commands._options import options, positive_float, scenario_from_args
 
 
@@ -33,7 +35,7 @@ def add_parser(subparsers):
 def command(args) -> int:
     """Run the scenario (or print its resolved configuration) and print the KPIs."""
     import json
-    from datetime import datetime, timezone
+    from datetime import datetime
     from pathlib import Path
 
     from workbench.scoring.kpi import format_kpis
@@ -45,7 +47,7 @@ def command(args) -> int:
         return 0
     log = None
     if not args.no_log:
-        stamp = datetime.now(timezone.utc).strftime("%Y%m%dT%H%M%SZ")
+        stamp = datetime.now(UTC).strftime("%Y%m%dT%H%M%SZ")
         log = Path(args.out) if args.out else Path("logs") / f"{scenario.name}-{stamp}.mcap"
         log.parent.mkdir(parents=True, exist_ok=True)
     result = simulate(scenario, log, keep=False, overwrite=args.force)

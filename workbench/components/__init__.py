@@ -10,11 +10,30 @@ block of the signal bus: what the loop writes, what sensors read), :mod:`.timeba
 latencies on the plant step).
 """
 
-from workbench.components.contract import (KINDS, STEP_FUNCTION, STEP_SIGNATURE, Component,
-                                           Fields, Input, Model, Output, Scored, Spec)
-from workbench.components.registry import (CONTROLLERS, ESTIMATORS, FAULTS, REGISTRIES, SENSORS,
-                                           TRACKERS, Registry, discover, load_module_file,
-                                           load_plugins)
+from workbench.components.contract import (
+    KINDS,
+    STEP_FUNCTION,
+    STEP_SIGNATURE,
+    Component,
+    Fields,
+    Input,
+    Model,
+    Output,
+    Scored,
+    Spec,
+)
+from workbench.components.registry import (
+    CONTROLLERS,
+    ESTIMATORS,
+    FAULTS,
+    REGISTRIES,
+    SENSORS,
+    TRACKERS,
+    Registry,
+    discover,
+    load_module_file,
+    load_plugins,
+)
 from workbench.components.schema import Fraction, NonNegative, Positive, Section, rad
 
 __all__ = ["KINDS", "STEP_FUNCTION", "STEP_SIGNATURE", "Component", "Fields", "Input", "Model",

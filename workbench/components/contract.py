@@ -27,8 +27,9 @@ from __future__ import annotations
 
 import string
 from collections import namedtuple
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
-from typing import Any, Callable, Mapping, Optional
+from typing import Any
 
 import numpy as np
 from numba import types
@@ -119,7 +120,7 @@ class Input:
     width: int
     source: str
     optional: bool = False
-    columns: Optional[tuple[str, ...]] = None
+    columns: tuple[str, ...] | None = None
 
     def keys(self) -> list[str]:
         """The config keys ``source`` refers to."""
@@ -139,7 +140,7 @@ class Output:
     name: str = "out"
     columns: tuple[str, ...] = ()
     unit: str = ""
-    signal: Optional[str] = None
+    signal: str | None = None
     diagnostic: bool = False
 
 
@@ -216,10 +217,10 @@ class Model:
     state_tail: Any = None
     every: int = 1
     latency: int = 0
-    sources: Mapping[str, Optional[str]] = field(default_factory=dict)
-    prepare: Optional[Callable] = None
-    ideal: Optional[str] = None
-    scored: Optional[tuple[str, ...]] = None
+    sources: Mapping[str, str | None] = field(default_factory=dict)
+    prepare: Callable | None = None
+    ideal: str | None = None
+    scored: tuple[str, ...] | None = None
 
 
 @dataclass(frozen=True)

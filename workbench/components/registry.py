@@ -30,8 +30,8 @@ import importlib
 import importlib.util
 import pkgutil
 import sys
+from collections.abc import Callable
 from pathlib import Path
-from typing import Callable
 
 from workbench.components.contract import KINDS, Component, Spec
 from workbench.errors import WorkbenchError
@@ -150,7 +150,7 @@ def load_plugins(names) -> list[str]:
         try:
             _LOADING.append(name)
             ep.load()
-        except Exception as exc:  # a broken plugin is the user's to fix: say which and why
+        except Exception as exc:  # noqa: BLE001 - a broken plugin is the user's to fix: say which and why
             raise WorkbenchError(f"--plugin {name}: importing {ep.value} failed: "
                                  f"{type(exc).__name__}: {exc}") from None
         finally:

@@ -17,8 +17,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from workbench.io.csvio import read_table
 from workbench.errors import WorkbenchError
+from workbench.io.csvio import read_table
 
 REQUIRED = ("t", "gx", "gy", "gz", "ax", "ay", "az")
 QUAT = ("qw", "qx", "qy", "qz")

@@ -25,7 +25,7 @@ def table(rows, *, align: str | None = None, rule_after: int = 0, indent: str = 
     widths = [max(len(r[i]) for r in rows if i < len(r)) for i in range(n)]
 
     def line(row):
-        cells = [f"{v:{a}{w}}" for v, a, w in zip(row, align, widths)]
+        cells = [f"{v:{a}{w}}" for v, a, w in zip(row, align, widths, strict=False)]
         if row and align[len(row) - 1] == "<":
             cells[-1] = row[-1]
         return indent + "  ".join(cells)

@@ -93,11 +93,11 @@ def _dh(log):
     if not text:
         return None
     try:
-        from workbench.scenario import scenario_from_dict
         from workbench.models.antenna import build_plant
+        from workbench.scenario import scenario_from_dict
 
         return build_plant(scenario_from_dict(tomllib.loads(text)).config).dh
-    except Exception:  # an older or foreign scenario: the default outline is still a fair picture
+    except Exception:  # noqa: BLE001 - an older or foreign scenario: the default outline is still a fair picture
         return None
 
 
@@ -120,7 +120,7 @@ def _strips(points, colours, gap=0.025):
     jump |= np.any(np.diff(colours, axis=0) != 0, axis=1)
     cuts = np.flatnonzero(jump) + 1
     strips, rgb = [], []
-    for a, b in zip(np.r_[0, cuts], np.r_[cuts, len(points)]):
+    for a, b in zip(np.r_[0, cuts], np.r_[cuts, len(points)], strict=True):
         s = points[a:b]
         if len(s) < 2:
             continue
@@ -227,7 +227,7 @@ def _send_styles(rec, rr, roots, stems, sent: set[str]) -> None:
     def style(*args, **kw):
         _style(rec, rr, *args, **kw, sent=sent)
 
-    for i, (root, stem) in enumerate(zip(roots, stems)):
+    for i, (root, stem) in enumerate(zip(roots, stems, strict=True)):
         tag = f"{stem} " if many else ""
         run = _RUN_RGB[i % len(_RUN_RGB)]
         style(_signal_path(root, "/pointing", "error_deg"), f"{tag}pointing error", run if many else (255, 255, 255))
@@ -370,7 +370,7 @@ def main(logs: list[str], save: str | None = None, spawn: bool = True) -> int:
     extras: dict[str, list[str]] = {}
     sent: set[str] = set()
     scene_roots = []
-    for i, (log, root) in enumerate(zip(runs, roots)):
+    for i, (log, root) in enumerate(zip(runs, roots, strict=True)):
         if "/tf" in log.topics:
             _send_scene(rec, rr, log, root, i, stems[i] if len(runs) > 1 else None)
             scene_roots.append(root)

@@ -19,9 +19,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from workbench.models.angles import wrap_angle  # noqa: F401  (the one wrap; used below)
-
 from workbench.errors import ParameterError
+from workbench.models.angles import wrap_angle
 
 FRAME_NAMES = ("vehicle", "azimuth", "cross_level", "dish")
 """Names of the frames returned by :func:`joint_frames`, in order (frame 3 is the elevation body = dish)."""
@@ -214,7 +213,8 @@ def rpy(T) -> np.ndarray:
 
 
 def rpy_matrix(angles) -> np.ndarray:
-    """Rotation matrix ``Rz(yaw)·Ry(pitch)·Rx(roll)`` of (roll, pitch, yaw), shape (..., 3, 3); inverse of :func:`rpy`."""
+    """Rotation matrix ``Rz(yaw)·Ry(pitch)·Rx(roll)`` of (roll, pitch, yaw), shape (..., 3, 3);
+    inverse of :func:`rpy`."""
     angles = _finite(angles, "rpy", 3)
     cr, cp, cy = (np.cos(angles[..., i]) for i in range(3))
     sr, sp, sy = (np.sin(angles[..., i]) for i in range(3))

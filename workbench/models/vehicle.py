@@ -23,9 +23,10 @@ from __future__ import annotations
 
 import math
 from abc import ABC, abstractmethod
+from collections.abc import Callable
 from dataclasses import dataclass, fields
 from pathlib import Path
-from typing import Annotated, Callable, Literal, Union
+from typing import Annotated, Literal
 
 import numba as nb
 import numpy as np
@@ -33,9 +34,9 @@ from pydantic import Field, TypeAdapter, model_validator
 from scipy.interpolate import CubicSpline
 
 import workbench._numba_cache  # noqa: F401  (before any @njit: cross-file stale-cache safety)
-from workbench.io.csvio import read_table
-from workbench.errors import ParameterError, WorkbenchError
 from workbench.components.schema import Fraction, NonNegative, Positive, Section, rad
+from workbench.errors import ParameterError, WorkbenchError
+from workbench.io.csvio import read_table
 
 Heading = Annotated[float, Field(ge=-360, le=360)]
 Amplitude = Annotated[float, Field(ge=0, le=90)]
@@ -68,7 +69,7 @@ class HeaveComponent(Section):
     period_s: Positive
 
 
-ShipComponent = Annotated[Union[AngleComponent, HeaveComponent], Field(discriminator="axis")]
+ShipComponent = Annotated[AngleComponent | HeaveComponent, Field(discriminator="axis")]
 """An ``extra`` entry; its ``axis`` decides whether the amplitude key is ``amp_deg`` or ``amp_m``."""
 
 
@@ -156,7 +157,7 @@ class RecordedVehicle(Section):
     time_offset_s: float = 0.0
 
 
-VehicleConfig = Annotated[Union[StaticVehicle, ShipVehicle, LandVehicle, RecordedVehicle],
+VehicleConfig = Annotated[StaticVehicle | ShipVehicle | LandVehicle | RecordedVehicle,
                           Field(discriminator="profile")]
 """The vehicle section of a scenario: one of the four profiles, chosen by ``profile``."""
 
@@ -302,7 +303,7 @@ _GL_X, _GL_W = np.polynomial.legendre.leggauss(24)  # the turn integrand is enti
 def _turn_path(tau, D, R, yaw_before):
     """∫₀^τ (cos ψ, sin ψ) ds into a turn, by Gauss-Legendre node by node (chunking-invariant)."""
     out = np.zeros(np.shape(tau) + (2,))
-    for x, w in zip(_GL_X, _GL_W):
+    for x, w in zip(_GL_X, _GL_W, strict=True):
         s = 0.5 * tau * (1 + x)
         psi = yaw_before + 0.5 * R * (s - D / (2 * np.pi) * np.sin(2 * np.pi * s / D))
         out[..., 0] += w * np.cos(psi)
@@ -426,7 +427,7 @@ def _build_ship(cfg: ShipVehicle, rng, base_dir):
              (3, cfg.heave_amp_m, cfg.heave_period_s)]
     comps += [(index[c.axis], c.amp_m if c.axis == "heave" else rad(c.amp_deg), c.period_s)
               for c in cfg.extra]
-    ch, amp, period = (np.array(v) for v in zip(*comps))
+    ch, amp, period = (np.array(v) for v in zip(*comps, strict=True))
     # One draw in a documented order (primaries roll, pitch, yaw, heave, then extras); a zero
     # amplitude still consumes its phase, so editing one amplitude leaves the others' phases.
     phase = rng.uniform(0.0, 2 * np.pi, size=len(comps))
@@ -448,7 +449,7 @@ def _build_land(cfg: LandVehicle, rng, base_dir):
                           ((0, rad(cfg.roll_rms_deg)), (1, rad(cfg.pitch_rms_deg)),
                            (3, cfg.vertical_accel_rms_m_s2)))
     heave = (heave[0] / heave[1] ** 2,) + heave[1:]  # acceleration → position amplitude
-    waves = _Multisine(*(np.concatenate(x) for x in zip(roll, pitch, heave)))
+    waves = _Multisine(*(np.concatenate(x) for x in zip(roll, pitch, heave, strict=True)))
     # Turns in batches until one ends past the horizon; the batch size only fixes the draw order.
     starts, durs, peaks, t_end, n = [], [], [], 0.0, 256
     while t_end <= cfg.horizon_s:
@@ -503,7 +504,7 @@ def _build_recorded(cfg: RecordedVehicle, rng, base_dir):
     cols = reader(path, _ATTITUDE, _PATH)  # checks columns, finiteness, increasing time
     present = [n in cols for n in _PATH]
     if any(present) and not all(present):  # a path needs x, y and z
-        missing = [n for n, h in zip(_PATH, present) if not h]
+        missing = [n for n, h in zip(_PATH, present, strict=True) if not h]
         raise WorkbenchError(f"{path}: missing column {missing[0]!r} (x, y, z come together)")
     t = cols["t"]
     if t.size < 2:

@@ -35,7 +35,7 @@ def _file_fields(node, path=()):
             yield from _file_fields(value, path + (str(name),))
 
 
-def check_files(scenario: "Scenario") -> None:
+def check_files(scenario: Scenario) -> None:
     """Every file the scenario refers to exists (relative names: against the scenario's folder).
 
     Raises
@@ -106,7 +106,7 @@ class Scenario:
 
         return tomli_w.dumps(self.resolved())
 
-    def with_overrides(self, overrides) -> "Scenario":
+    def with_overrides(self, overrides) -> Scenario:
         """A new scenario with ``key.path=value`` overrides applied and re-validated."""
         data = apply_overrides(self.data, overrides)
         scenario = Scenario(validate(data, str(self.path or "<scenario>")), self.path, data)

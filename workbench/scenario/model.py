@@ -10,28 +10,38 @@ of the plant rate (the rule of :mod:`workbench.components.timebase`) and at leas
 from __future__ import annotations
 
 import functools
-from typing import Annotated, Any, Optional, Union
+from typing import Annotated, Any, Union
 
 from pydantic import BaseModel, Field, ValidationError, create_model, model_validator
 
 from workbench.components.registry import CONTROLLERS, ESTIMATORS, SENSORS, TRACKERS
+from workbench.components.schema import Positive, Section
+from workbench.components.timebase import whole_fraction
 from workbench.errors import WorkbenchError
 from workbench.models.vehicle import StaticVehicle, VehicleConfig
 from workbench.scenario.messages import ConfigError, dotted, format_error
-from workbench.components.schema import Positive, Section
-from workbench.scenario.sections import (Antenna, Compliance, Input, Log, Rates, Requirements,
-                                         Satellite, Scoring, Site)
-from workbench.components.timebase import whole_fraction
+from workbench.scenario.sections import (
+    Antenna,
+    Compliance,
+    Input,
+    Log,
+    Rates,
+    Requirements,
+    Satellite,
+    Scoring,
+    Site,
+)
 from workbench.sensors.faults import Fault
 
 
 def _component_union(registry):
     configs = registry.configs()
     if not configs:
-        return Optional[dict[str, Any]]  # checked in _check_components with a clear message
-    union = configs[0] if len(configs) == 1 else Annotated[Union[tuple(configs)],
+        return dict[str, Any] | None  # checked in _check_components with a clear message
+    # a union of a tuple built at run time: `Union[...]` is the only spelling
+    union = configs[0] if len(configs) == 1 else Annotated[Union[tuple(configs)],  # noqa: UP007
                                                            Field(discriminator="type")]
-    return Optional[union]
+    return union | None
 
 
 def scenario_model() -> type[Section]:
@@ -65,7 +75,7 @@ def _scenario_model(*_versions) -> type[Section]:
     return create_model(
         "Scenario",
         __base__=_Base,
-        name=(Optional[str], None),
+        name=(str | None, None),
         description=(str, ""),
         duration_s=(Positive, 20.0),
         seed=(Annotated[int, Field(ge=0)], 0),
@@ -75,9 +85,9 @@ def _scenario_model(*_versions) -> type[Section]:
         satellite=(Satellite, Satellite()),
         vehicle=(VehicleConfig, StaticVehicle()),
         input=(Input, Input()),
-        sensors=(Optional[dict[str, _component_union(SENSORS)]], None),
+        sensors=(dict[str, _component_union(SENSORS)] | None, None),
         estimator=(_component_union(ESTIMATORS), None),
-        estimators=(Optional[dict[str, _component_union(ESTIMATORS)]], None),
+        estimators=(dict[str, _component_union(ESTIMATORS)] | None, None),
         tracking=(_component_union(TRACKERS), None),
         controller=(_component_union(CONTROLLERS), None),
         requirements=(Requirements, Requirements()),

@@ -9,7 +9,7 @@ and the like, used by the overrides and by the error messages.
 
 from __future__ import annotations
 
-from typing import Annotated, Literal, Optional
+from typing import Annotated, Literal
 
 import numpy as np
 from pydantic import Field, model_validator
@@ -29,13 +29,13 @@ class Antenna(Section):
     """
 
     mechanism: Literal["paper_tab1"] = "paper_tab1"
-    inertia_kg_m2: Optional[tuple[Positive, Positive, Positive]] = None
+    inertia_kg_m2: tuple[Positive, Positive, Positive] | None = None
     damping_nms: tuple[NonNegative, NonNegative, NonNegative] = (0.2, 0.2, 0.2)
     coulomb_nm: tuple[NonNegative, NonNegative, NonNegative] = (10.0, 10.0, 10.0)
-    static_friction_nm: Optional[tuple[NonNegative, NonNegative, NonNegative]] = None
+    static_friction_nm: tuple[NonNegative, NonNegative, NonNegative] | None = None
     friction: Literal["stick-slip", "sign", "tanh", "stribeck"] = "stick-slip"
     friction_width_rad_s: Positive = 1e-3
-    torque_limit_nm: Optional[tuple[Positive, Positive, Positive]] = None  # None: unlimited
+    torque_limit_nm: tuple[Positive, Positive, Positive] | None = None  # None: unlimited
     base_coupling: bool = True
     d1_m: float = 0.4
     boresight: tuple[float, float, float] = (0.0, 0.0, 1.0)
@@ -47,7 +47,7 @@ class Antenna(Section):
     @model_validator(mode="after")
     def _friction_levels(self):
         if self.static_friction_nm is not None and any(
-                s < c for s, c in zip(self.static_friction_nm, self.coulomb_nm)):
+                s < c for s, c in zip(self.static_friction_nm, self.coulomb_nm, strict=True)):
             raise ValueError("static_friction_nm must be >= coulomb_nm on every axis")
         if self.friction == "stribeck" and self.static_friction_nm is None:
             raise ValueError("friction 'stribeck' needs static_friction_nm")
@@ -90,7 +90,7 @@ class Input(Section):
     end_frequency_hz: NonNegative = 0.0
     phase_deg: PerAxis = (0.0, 0.0, 0.0)
     start_s: NonNegative = 0.0
-    file: Optional[str] = None
+    file: str | None = None
 
     @model_validator(mode="after")
     def _needs_file(self):
@@ -102,7 +102,7 @@ class Input(Section):
 class Log(Section):
     """What is written to the MCAP log (``workbench run --no-log`` skips it)."""
 
-    rate_hz: Optional[Positive] = None  # signals; default: the plant rate up to 1 kHz, else 1 kHz
+    rate_hz: Positive | None = None  # signals; default: the plant rate up to 1 kHz, else 1 kHz
     frames_rate_hz: Positive = 100.0  # the 3D frame tree (/tf) for viewers; at most rate_hz
 
 
@@ -126,10 +126,10 @@ class Compliance(Section):
 class Requirements(Section):
     """KPI limits that ``workbench check`` enforces (a missing key is not checked)."""
 
-    pointing_error_rms_deg: Optional[Positive] = None
-    pointing_error_p95_deg: Optional[Positive] = None
-    pointing_error_max_deg: Optional[Positive] = None
-    time_within_0_2deg_fraction: Optional[Annotated[float, Field(ge=0, le=1)]] = None
+    pointing_error_rms_deg: Positive | None = None
+    pointing_error_p95_deg: Positive | None = None
+    pointing_error_max_deg: Positive | None = None
+    time_within_0_2deg_fraction: Annotated[float, Field(ge=0, le=1)] | None = None
 
 
 def component_registry(path):

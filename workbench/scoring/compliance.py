@@ -294,7 +294,7 @@ def check(t, error_deg, tx, *, limit_deg=LIMIT_DEG, mute_deg=MUTE_DEG,
     edges = np.diff(np.concatenate([[0], bad.astype(np.int8), [0]]))
     starts, stops = np.flatnonzero(edges == 1), np.flatnonzero(edges == -1)  # stop: exclusive
     transmit = []
-    for a, b in zip(starts.tolist(), stops.tolist()):
+    for a, b in zip(starts.tolist(), stops.tolist(), strict=True):
         end = t[b] if b < t.size else t[-1] + w[-1]
         transmit.append({"start_s": float(t[a]), "end_s": float(end),
                          "duration_s": float(end - t[a]),
@@ -306,7 +306,7 @@ def check(t, error_deg, tx, *, limit_deg=LIMIT_DEG, mute_deg=MUTE_DEG,
     muted = np.empty(t.size, dtype=np.int64)
     count = _late_mute_kernel(t, e, tx, float(mute_deg), onset, muted)
     late = []
-    for a, m in zip(onset[:count].tolist(), muted[:count].tolist()):
+    for a, m in zip(onset[:count].tolist(), muted[:count].tolist(), strict=True):
         deadline = t[a] + mute_within_s
         if m >= 0 and t[m] - deadline <= TIME_TOL_S:
             continue  # muted in time

@@ -3,8 +3,6 @@ errors per sample (the running sums of a streamed run are taken in the compiled 
 
 from __future__ import annotations
 
-import numpy as np
-
 from workbench.models.angles import wrap_angle
 
 

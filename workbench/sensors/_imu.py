@@ -38,17 +38,23 @@ period ``Δt`` (IEEE Std 952 / 1293 noise terms):
 from __future__ import annotations
 
 import math
-from typing import Annotated, Literal, Optional, Union
+from typing import Annotated, Literal
 
 import numba as nb
 import numpy as np
 from pydantic import Field, model_validator
 
-from workbench.components import Fields, Model, Output, Spec
-from workbench.models.kinematics_nb import DH_SIZE, DH_STRIDE, _cross, _identity, _link, rpy_to_matrix
+from workbench.components import Fields, Model, Output, Spec, bus as B
 from workbench.components.schema import NonNegative, Positive, Section
+from workbench.models.kinematics_nb import (
+    DH_SIZE,
+    DH_STRIDE,
+    _cross,
+    _identity,
+    _link,
+    rpy_to_matrix,
+)
 from workbench.sensors._noise import HEADER, noise_prepare
-from workbench.components import bus as B
 
 GM_ALLAN_PEAK = 0.6173642831444415
 """Peak of the Allan deviation of a first-order Gauss–Markov process, in units of its σ."""
@@ -66,7 +72,7 @@ EARTH_RATE = 7.292115e-5
 
 Vec3 = tuple[float, float, float]
 Row = tuple[float, float, float]
-Misalignment = Union[Vec3, tuple[Row, Row, Row]]
+Misalignment = Vec3 | tuple[Row, Row, Row]
 """Three small rotation angles (x, y, z) of the sensor triad, or a 3×3 matrix of off-diagonal
 cross-axis terms (diagonal 0): row i is how much sensor axis i sees of each mount axis."""
 
@@ -79,7 +85,7 @@ class InertialConfig(Section):
     mount: Literal["dish", "base"] = "base"
     rate_hz: Positive = 100.0
     latency_s: NonNegative = 0.0
-    bandwidth_hz: Optional[Positive] = None
+    bandwidth_hz: Positive | None = None
     bias_correlation_time_s: Positive = 100.0
     scale_factor_ppm: tuple[_Ppm, _Ppm, _Ppm] = (0.0, 0.0, 0.0)
     misalignment_mrad: Misalignment = (0.0, 0.0, 0.0)

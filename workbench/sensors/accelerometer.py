@@ -7,14 +7,24 @@ position from the dish-frame origin in dish axes (the DH chain adds the dish ori
 
 from __future__ import annotations
 
-from typing import Literal, Optional
+from typing import Literal
 
 import numba as nb
 import numpy as np
 
-from workbench.components import STEP_SIGNATURE, SENSORS
+from workbench.components import SENSORS, STEP_SIGNATURE
 from workbench.components.schema import NonNegative, Positive
-from workbench.sensors._imu import G0, UG, InertialConfig, S, Vec3, build_imu, imu_motion, imu_spec, measure
+from workbench.sensors._imu import (
+    G0,
+    UG,
+    InertialConfig,
+    S,
+    Vec3,
+    build_imu,
+    imu_motion,
+    imu_spec,
+    measure,
+)
 
 
 class AccelerometerConfig(InertialConfig):
@@ -28,8 +38,8 @@ class AccelerometerConfig(InertialConfig):
     bias_random_walk_ug_per_sqrt_s: NonNegative = 0.0
     bias_ug: Vec3 = (0.0, 0.0, 0.0)
     bias_repeatability_ug: NonNegative = 0.0
-    resolution_ug: Optional[Positive] = None
-    range_g: Optional[Positive] = None
+    resolution_ug: Positive | None = None
+    range_g: Positive | None = None
     lever_arm_m: Vec3 = (0.0, 0.0, 0.0)
 
 

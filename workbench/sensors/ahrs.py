@@ -18,11 +18,10 @@ from typing import Literal
 import numba as nb
 import numpy as np
 
-from workbench.components import SENSORS, STEP_SIGNATURE, Fields, Model, Output, Spec
-from workbench.models.angles import wrap
+from workbench.components import SENSORS, STEP_SIGNATURE, Fields, Model, Output, Spec, bus as B
 from workbench.components.schema import NonNegative, Positive, Section
+from workbench.models.angles import wrap
 from workbench.sensors._noise import HEADER, noise_prepare
-from workbench.components import bus as B
 
 
 class AhrsConfig(Section):

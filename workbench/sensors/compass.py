@@ -11,19 +11,18 @@ sample holds the last valid reading (0 before the first) with ``valid = 0``.
 from __future__ import annotations
 
 import math
-from typing import Annotated, Literal, Optional
+from typing import Annotated, Literal
 
 import numba as nb
 import numpy as np
 from pydantic import Field, model_validator
 
-from workbench.components import SENSORS, STEP_SIGNATURE, Fields, Model, Output, Spec
+from workbench.components import SENSORS, STEP_SIGNATURE, Fields, Model, Output, Spec, bus as B
+from workbench.components.schema import NonNegative, Positive, Section
 from workbench.errors import WorkbenchError
 from workbench.models.angles import wrap
 from workbench.models.kinematics_nb import DH_SIZE, dish_rotation, rpy_to_matrix
-from workbench.components.schema import NonNegative, Positive, Section
 from workbench.sensors._noise import HEADER, noise_prepare
-from workbench.components import bus as B
 
 
 class CompassConfig(Section):
@@ -35,7 +34,7 @@ class CompassConfig(Section):
     noise_deg: NonNegative = 0.0
     bias_deg: float = 0.0
     dropout_fraction: Annotated[float, Field(ge=0, lt=1)] = 0.0
-    dropout_mean_s: Optional[Positive] = None
+    dropout_mean_s: Positive | None = None
     dropout_windows_s: tuple[tuple[NonNegative, NonNegative], ...] = ()
 
     @model_validator(mode="after")

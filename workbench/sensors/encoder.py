@@ -10,16 +10,15 @@ by half a count on average — an estimator should know.
 from __future__ import annotations
 
 import math
-from typing import Annotated, Literal, Optional
+from typing import Annotated, Literal
 
 import numba as nb
 import numpy as np
 from pydantic import Field
 
 from workbench import AXES
-from workbench.components import SENSORS, STEP_SIGNATURE, Fields, Model, Output, Spec
+from workbench.components import SENSORS, STEP_SIGNATURE, Fields, Model, Output, Spec, bus as B
 from workbench.components.schema import Positive, Section
-from workbench.components import bus as B
 
 Counts = Annotated[int, Field(ge=1)]
 
@@ -31,7 +30,7 @@ class EncoderConfig(Section):
     kind: Literal["absolute", "incremental"] = "absolute"
     counts_per_rev: tuple[Counts, Counts, Counts] = (65536, 65536, 65536)
     offset_deg: tuple[float, float, float] = (0.0, 0.0, 0.0)
-    rate_hz: Optional[Positive] = None
+    rate_hz: Positive | None = None
 
 
 SPEC = Spec(params=Fields(cpr=3, res=3, offset=3), state=Fields(init=1, c0=3),

@@ -23,15 +23,15 @@ optional ``axes`` (indices 0, 1, 2 of the sensor's outputs; default all).
 from __future__ import annotations
 
 import math
-from typing import Annotated, Literal, Optional
+from typing import Annotated, Literal
 
 import numba as nb
 import numpy as np
 from pydantic import Field
 
 from workbench.components import FAULTS, STEP_SIGNATURE, Fields, Model, Spec
-from workbench.errors import WorkbenchError
 from workbench.components.schema import NonNegative, Positive, Section
+from workbench.errors import WorkbenchError
 
 KINDS = {"dropout": 0, "stuck": 1, "gap": 2, "spike": 3, "saturation": 4, "glitch": 5}
 DROPOUT, STUCK, GAP, SPIKE, SATURATION, GLITCH = range(6)
@@ -48,10 +48,10 @@ class Fault(Section):
     kind: Literal["dropout", "stuck", "gap", "spike", "saturation", "glitch"]
     start_s: NonNegative
     duration_s: Positive
-    axes: Optional[list[Annotated[int, Field(ge=0, le=2)]]] = None
-    magnitude: Optional[float] = None
-    limit: Optional[Positive] = None
-    value: Optional[float] = None
+    axes: list[Annotated[int, Field(ge=0, le=2)]] | None = None
+    magnitude: float | None = None
+    limit: Positive | None = None
+    value: float | None = None
 
 RECORD = Fields(start=1, end=1, magnitude=1, limit=1, value=1, mask=3)
 """Float parameters per fault: first and end plant step, magnitude (SI), limit (SI), value (SI or

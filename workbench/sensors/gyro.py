@@ -8,17 +8,26 @@ rotation at the site latitude. Slot ``sensors.<name>`` = (x, y, z) [rad/s] in th
 from __future__ import annotations
 
 import math
-from typing import Literal, Optional
+from typing import Literal
 
 import numba as nb
 import numpy as np
 
-from workbench.components import STEP_SIGNATURE, SENSORS
-from workbench.models.kinematics_nb import rpy_to_matrix
+from workbench.components import SENSORS, STEP_SIGNATURE, bus as B
 from workbench.components.schema import NonNegative, Positive
-from workbench.sensors._imu import (DEG, EARTH_RATE, InertialConfig, I, P, S, Vec3, build_imu,
-                                    imu_spec, measure_axes)
-from workbench.components import bus as B
+from workbench.models.kinematics_nb import rpy_to_matrix
+from workbench.sensors._imu import (
+    DEG,
+    EARTH_RATE,
+    I,
+    InertialConfig,
+    P,
+    S,
+    Vec3,
+    build_imu,
+    imu_spec,
+    measure_axes,
+)
 
 
 class GyroConfig(InertialConfig):
@@ -32,8 +41,8 @@ class GyroConfig(InertialConfig):
     rrw_deg_per_h_per_sqrt_h: NonNegative = 0.0
     bias_deg_per_h: Vec3 = (0.0, 0.0, 0.0)
     bias_repeatability_deg_per_h: NonNegative = 0.0
-    resolution_deg_s: Optional[Positive] = None
-    range_deg_s: Optional[Positive] = None
+    resolution_deg_s: Positive | None = None
+    range_deg_s: Positive | None = None
     earth_rate: bool = False
 
 

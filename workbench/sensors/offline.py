@@ -6,8 +6,7 @@ from __future__ import annotations
 import numba as nb
 import numpy as np
 
-from workbench.components import STEP_FUNCTION
-from workbench.components import bus as B
+from workbench.components import STEP_FUNCTION, bus as B
 
 _F1, _F2, _I1 = nb.types.float64[::1], nb.types.float64[:, ::1], nb.types.int64[::1]
 

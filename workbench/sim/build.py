@@ -15,16 +15,14 @@ import string
 import warnings
 import zlib
 from dataclasses import dataclass, field, replace
-from typing import Optional
 
 import numpy as np
 
+from workbench.components import bus as B, timebase
 from workbench.components.contract import Component, Input, Model
 from workbench.components.registry import REGISTRIES
-from workbench.models.antenna import Plant, build_plant
 from workbench.errors import UnusedSignalWarning, WorkbenchError
-from workbench.components import timebase
-from workbench.components import bus as B
+from workbench.models.antenna import Plant, build_plant
 
 CHUNK_SECONDS = 10.0
 """Simulated seconds per chunk of a streamed run (the log is written chunk by chunk)."""
@@ -52,7 +50,7 @@ class Signal:
         return len(self.columns)
 
 
-def resolve(layout: B.BusLayout, source: str, width: Optional[int], where: str,
+def resolve(layout: B.BusLayout, source: str, width: int | None, where: str,
             columns=None) -> Signal:
     """The signal ``source`` names: ``"<slot>"`` (all of it) or ``"<slot>:<prefix>"`` (its columns
     ``<prefix>_*``). ``where`` is the config key that asked for it (``estimator.gyro``); a missing
@@ -124,7 +122,7 @@ class BuildContext:
         unit = unit or ("plant steps" if period_s is None else "sensor samples")
         return timebase.whole_periods(seconds, period, self._key(what), unit)
 
-    def signal(self, source: str, width: Optional[int] = None, key: str = "",
+    def signal(self, source: str, width: int | None = None, key: str = "",
                columns=None) -> Signal:
         """The signal ``source`` (see :func:`resolve`); ``key`` names the config key asking."""
         sig = resolve(self.layout, source, width, self._key(key) if key else self.where, columns)
@@ -176,7 +174,7 @@ class Stage:
     def kind(self) -> str:
         return self.component.kind
 
-    def prepare(self, k0: int, n: int, like: "Stage | None" = None) -> None:
+    def prepare(self, k0: int, n: int, like: Stage | None = None) -> None:
         """The component's per-chunk work (sensor noise) for ``n`` plant steps from ``k0``."""
         if self.model.prepare is not None:
             self.model.prepare(self.s, k0, n, None if like is None else like.s)
@@ -185,7 +183,7 @@ class Stage:
         """``(name, estimate columns, truth columns, angle flags)`` of its declared estimates,
         e.g. ``("estimator.angle", [80, 81, 82], [1, 2, 3], [1, 1, 1])``."""
         out = []
-        own = {o.name: s for o, s in zip(self._own_outputs(), self.slots)}
+        own = {o.name: s for o, s in zip(self._own_outputs(), self.slots, strict=True)}
         for sc in self.component.spec.scored:
             if self.model.scored is not None and sc.prefix not in self.model.scored:
                 continue
@@ -233,7 +231,7 @@ def component_of(inst: Instance) -> Component:
     return REGISTRIES[inst.kind].get(name)
 
 
-def _source(inp: Input, cfg, model: Model) -> Optional[str]:
+def _source(inp: Input, cfg, model: Model) -> str | None:
     """The signal an input reads: chosen at build time, else its declared source with the config
     keys filled in (``None`` when a key it names is unset)."""
     if inp.name in model.sources:
@@ -291,7 +289,7 @@ def build_stages(scenario, chunk_steps: int | None = None):
     own = [_allocate(layout, inst, comp) for inst, comp in found]
     drivers: dict[str, str] = {}
     stages = [_build(inst, comp, slots, ctx, drivers, chunk)
-              for (inst, comp), slots in zip(found, own)]
+              for (inst, comp), slots in zip(found, own, strict=True)]
     _warn_unused(stages, ctx.reads)
     return plant, layout, ctx, stages
 

@@ -26,10 +26,10 @@ import numba as nb
 import numpy as np
 
 import workbench._numba_cache  # noqa: F401  (before any @njit: the one cache mechanism)
+from workbench.components import bus as B
 from workbench.models.angles import wrap
 from workbench.models.kinematics_nb import chain_frames, rpy_rotation
 from workbench.models.plant.siso import net_torque, step_axis
-from workbench.components import bus as B
 from workbench.sim.dispatch import floats, ints, step_at
 
 

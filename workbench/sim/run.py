@@ -16,11 +16,11 @@ from pathlib import Path
 
 import numpy as np
 
-from workbench.errors import Diverged, Terminated
-from workbench.components.timebase import every
 from workbench.components import bus as B
-from workbench.sim import build
+from workbench.components.timebase import every
+from workbench.errors import Diverged, Terminated
 from workbench.models.antenna import line_of_sight
+from workbench.sim import build
 from workbench.sim.build import build_stages, rng_for
 from workbench.sim.result import Result, make_result
 
@@ -68,7 +68,7 @@ def simulate_many(scenarios) -> list:
     for members in groups.values():
         results = _run_batch([scenarios[n] for n in members], [None] * len(members), keep=False,
                              chunk_seconds=BATCH_CHUNK_SECONDS)
-        for n, r in zip(members, results):
+        for n, r in zip(members, results, strict=True):
             out[n] = r if isinstance(r, Diverged) else r.kpis
     return out
 
@@ -100,7 +100,7 @@ def _run_batch(scenarios, log_paths, *, keep: bool, overwrite: bool = False,
     runs: list[_Run] = []
     failure = None
     try:
-        for sc, log in zip(scenarios, log_paths):
+        for sc, log in zip(scenarios, log_paths, strict=True):
             runs.append(_Run(sc, motion, log, keep=keep, overwrite=overwrite,
                              record=runs[0].rec if runs else None, chunk_seconds=chunk_seconds))
         chunk = runs[0].chunk

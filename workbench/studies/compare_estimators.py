@@ -13,16 +13,16 @@ from pathlib import Path
 import numpy as np
 
 from workbench import AXES
-from workbench.models.angles import wrap_angle
 from workbench.errors import WorkbenchError
+from workbench.models.angles import wrap_angle
 
 
 def compare_estimators(scenario, names, seeds=1):
     """Figures per estimator, per seed: ``{name: [figures of seed 0, …]}`` plus the error traces
     of the first seed (for the overlay plot)."""
     from workbench.io.log import read_log
-    from workbench.studies.replay import replay_run_log
     from workbench.sim import simulate
+    from workbench.studies.replay import replay_run_log
 
     if not scenario.config.sensors:
         raise WorkbenchError(f"{scenario.path or scenario.name}: the scenario has no [sensors.*]"

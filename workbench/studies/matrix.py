@@ -203,7 +203,7 @@ def bar_chart(summary: list[dict], path, title: str = "") -> Path:
     fig, axes = plt.subplots(len(panels) or 1, 1, figsize=(width_in, 3.2 * max(1, len(panels))),
                              constrained_layout=True, squeeze=False)
     x = np.arange(len(summary))
-    for ax, (unit, keys, limit) in zip(axes[:, 0], panels):
+    for ax, (unit, keys, limit) in zip(axes[:, 0], panels, strict=False):
         bar = 0.8 / len(keys)
         for j, k in enumerate(keys):
             mean = [s["kpis"].get(k, {}).get("mean") for s in summary]

@@ -78,7 +78,7 @@ def _ros2_messages(path: Path, recover: bool):
             decode = factory.decoder_for(channel.message_encoding, schema)
             if decode is None:
                 continue
-            out += [(schema.name, channel.topic, t, decode(d)) for t, d in zip(times, datas)]
+            out += [(schema.name, channel.topic, t, decode(d)) for t, d in zip(times, datas, strict=True)]
         return out, _recovery(found, exc)
     with open(path, "rb") as fh:
         reader = make_reader(fh, decoder_factories=[DecoderFactory()])
@@ -199,10 +199,10 @@ def replay_run_log(path, names, sets=(), *, recover: bool = False, log=None) -> 
     ``log``: an already read :class:`~workbench.io.log.Log` of ``path``."""
     import tomllib
 
-    from workbench.scenario import scenario_from_dict, switch_component
-    from workbench.scoring.kpi import estimate_kpis
     from workbench.io.log import read_log
+    from workbench.scenario import scenario_from_dict, switch_component
     from workbench.scoring.estimates import estimate_errors
+    from workbench.scoring.kpi import estimate_kpis
     from workbench.sim.build import build_stages
 
     log = log if log is not None else read_log(path, recover=recover)

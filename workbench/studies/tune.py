@@ -279,7 +279,7 @@ def main(scenario, *, params, objective="pointing_error_p95_deg", maximize=False
     for k, v in report["best_params"].items():
         print(f"  {k} = {v:.6g}")
     print(f"--set line: {report['set']}")
-    for k, v in report["files"].items():
+    for v in report["files"].values():
         print(f"wrote {v}")
     return 0
 

@@ -24,10 +24,10 @@ import numpy as np
 
 from workbench import AXES
 from workbench.components import STEP_SIGNATURE, TRACKERS, Fields, Input, Model, Output, Spec
+from workbench.components.schema import Positive, Section
 from workbench.errors import WorkbenchError
 from workbench.models.angles import wrap
 from workbench.models.kinematics_nb import ikine
-from workbench.components.schema import Positive, Section
 
 COLUMNS = tuple(f"target_{a}" for a in AXES) + tuple(f"rate_{a}" for a in AXES) + ("acquired",)
 

@@ -27,7 +27,7 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[2]))  # tests/: shared test data
-from ros2_imu import IMU_MSGDEF  # noqa: E402
+from ros2_imu import IMU_MSGDEF
 
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parents[2]
@@ -134,7 +134,7 @@ def ros2_bag(dst: Path, n: int = 300, rate: float = 100.0) -> None:
                    "orientation_covariance": [0.0] * 9,
                    "angular_velocity": {"x": rate_x[k], "y": 0.0, "z": 0.0},
                    "angular_velocity_covariance": [0.0] * 9,
-                   "linear_acceleration": dict(zip("xyz", g)),
+                   "linear_acceleration": dict(zip("xyz", g, strict=True)),
                    "linear_acceleration_covariance": [0.0] * 9}
             w.write_message("/imu", schema, msg, log_time=int((100 + t[k]) * 1e9))
         w.finish()

@@ -51,8 +51,8 @@ from __future__ import annotations
 
 from typing import NamedTuple
 
-from workbench.io.log.recorder import Recorder
 from workbench.io.log.reader import Log, format_info, info, read_log
+from workbench.io.log.recorder import Recorder
 
 
 class Topic(NamedTuple):

@@ -6,6 +6,7 @@ cached on disk (``cache=True``) like the plant's.
 
 import numba as nb
 import numpy as np
+
 import workbench._numba_cache  # noqa: F401  (before any @njit: cross-file stale-cache safety)
 
 

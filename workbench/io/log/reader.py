@@ -87,7 +87,7 @@ def _open(path):
     try:
         reader = SeekingReader(f)
         summary = reader.get_summary()
-    except Exception as exc:  # mcap raises several unrelated types (InvalidMagic, McapError, struct.error …)
+    except Exception as exc:  # noqa: BLE001 - mcap raises several unrelated types (InvalidMagic, McapError, struct.error …)
         f.close()
         raise DamagedLog(p, f"corrupt MCAP summary ({type(exc).__name__}: {exc})",
                          structure.summary_start) from None
@@ -103,7 +103,7 @@ def _metadata(path, reader) -> dict[str, dict[str, str]]:
     try:
         for record in reader.iter_metadata():
             out.setdefault(record.name, {}).update(record.metadata)
-    except Exception as exc:
+    except Exception as exc:  # noqa: BLE001 - the same assorted types, from a metadata record
         raise DamagedLog(path, f"corrupt metadata ({type(exc).__name__}: {exc})", 0) from None
     return out
 
@@ -411,7 +411,7 @@ def _decode_channel(desc, parts: list) -> dict[str, np.ndarray]:
         data = _fast_frame_transforms(desc, data_bytes, sizes)
     if data is None:
         ends = np.cumsum(sizes).tolist()
-        datas = [data_bytes[a:b] for a, b in zip([0] + ends[:-1], ends)]
+        datas = [data_bytes[a:b] for a, b in zip([0] + ends[:-1], ends, strict=True)]
         data = _decode_generic(desc, datas) if datas else {}
     if flat is not None:
         data.pop(wire.TIME_FIELD, None)  # the log time (int ns) says the same, exactly

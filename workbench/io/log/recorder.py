@@ -246,7 +246,14 @@ class Recorder:
         and the line of sight, 3 m along the ``line_of_sight`` frame's z).
         """
         self._check_open()
-        from foxglove.messages import FrameTransform, FrameTransforms, PointCloud, Quaternion, Timestamp, Vector3
+        from foxglove.messages import (
+            FrameTransform,
+            FrameTransforms,
+            PointCloud,
+            Quaternion,
+            Timestamp,
+            Vector3,
+        )
 
         t = int(_times([time_ns])[0])
         sec, nsec = divmod(t, 1_000_000_000)

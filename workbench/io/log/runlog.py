@@ -7,6 +7,7 @@ component needs nothing here.
 
 from __future__ import annotations
 
+from datetime import UTC
 from pathlib import Path
 
 import numpy as np
@@ -36,11 +37,11 @@ def run_metadata(scenario, stages=()) -> dict:
     (which one, and why)."""
     import json
     import subprocess
-    from datetime import datetime, timezone
+    from datetime import datetime
 
     versions = package_versions()
     run = {"seed": str(scenario.config.seed), "versions": json.dumps(versions),
-           "start_time": datetime.now(timezone.utc).isoformat(timespec="seconds")}
+           "start_time": datetime.now(UTC).isoformat(timespec="seconds")}
     try:
         rev = subprocess.run(["git", "rev-parse", "HEAD"], capture_output=True, text=True,
                              cwd=Path(__file__).parent, timeout=5)

@@ -22,8 +22,8 @@ from __future__ import annotations
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from workbench.models.kinematics import DHParams, joint_frames, link_transforms, rpy_matrix
 from workbench.io.log import wire
+from workbench.models.kinematics import DHParams, joint_frames, link_transforms, rpy_matrix
 
 DH_FRAMES = ("azimuth", "cross_level", "elevation")
 """Names of DH frames 1, 2, 3 in the logs."""
@@ -102,7 +102,7 @@ def _segment(a, b, step=0.01) -> np.ndarray:
 
 
 def _polyline(points, step=0.01) -> np.ndarray:
-    return np.concatenate([_segment(p, q, step) for p, q in zip(points[:-1], points[1:])])
+    return np.concatenate([_segment(p, q, step) for p, q in zip(points[:-1], points[1:], strict=True)])
 
 
 def _circle(centre, radius, u, v, step=0.01) -> np.ndarray:
@@ -167,8 +167,12 @@ def outlines(dh: DHParams | None = None, dish_diameter: float = 0.6, boresight_l
 
 def encode_point_cloud(time_ns: int, frame_id: str, points, colours) -> bytes:
     """One ``foxglove.PointCloud`` (float32 x y z, uint8 red green blue alpha) via the Foxglove SDK."""
-    from foxglove.messages import PackedElementField as F, PackedElementFieldNumericType as T
-    from foxglove.messages import PointCloud, Timestamp
+    from foxglove.messages import (
+        PackedElementField as F,
+        PackedElementFieldNumericType as T,
+        PointCloud,
+        Timestamp,
+    )
 
     pts = np.asarray(points, dtype="<f4")
     rec = np.empty(len(pts), dtype=[("xyz", "<f4", (3,)), ("rgba", "u1", (4,))])

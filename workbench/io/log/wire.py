@@ -86,7 +86,7 @@ def encode_stamped_items(time_ns, heads: list[bytes], groups, values) -> list[by
                                 np.array([len(h) for h in heads], np.int64), vals, keys, counts)
     data = buf.tobytes()
     ends = np.cumsum(sizes).tolist()
-    return [data[a:b] for a, b in zip([0] + ends[:-1], ends)]
+    return [data[a:b] for a, b in zip([0] + ends[:-1], ends, strict=True)]
 
 
 def decode_stamped_items(data: bytes, sizes, names: list[str], groups):

@@ -48,7 +48,12 @@ except ImportError:  # pragma: no cover - the pinned mujoco has it
 import workbench._numba_cache  # noqa: F401  (before any @njit: cross-file stale-cache safety)
 from workbench.errors import ParameterError
 from workbench.models.plant.friction import (
-    DEFAULT_WIDTH, STRIBECK, TANH, has_stiction, kinetic_friction, law_code,
+    DEFAULT_WIDTH,
+    STRIBECK,
+    TANH,
+    has_stiction,
+    kinetic_friction,
+    law_code,
 )
 from workbench.models.plant.mechanism import Mechanism, siso_inertias
 

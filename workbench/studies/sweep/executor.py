@@ -175,7 +175,7 @@ class Pool:
             raise WorkbenchError(f"--scheduler {address}: cannot reach the Dask scheduler within "
                                  f"{timeout:g} s ({reason})") from None
         finally:
-            for q, lv in zip(quiet, levels):
+            for q, lv in zip(quiet, levels, strict=True):
                 q.setLevel(lv)
         n = max(1, sum(client.nthreads().values()))
         return cls(lambda: client.get_executor(pure=False), n, "dask",

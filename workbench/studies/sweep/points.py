@@ -125,7 +125,7 @@ def make_points(grids=(), randoms=(), samples=None, sample_seed: int = 0):
 
 def overrides_of(keys, values) -> list[str]:
     """One point as ``--set`` strings."""
-    return [f"{k}={v}" for k, v in zip(keys, values)]
+    return [f"{k}={v}" for k, v in zip(keys, values, strict=True)]
 
 
 def validate_points(scenario_path, sets, keys, points):

@@ -60,7 +60,7 @@ class ResultsTable:
                 if len(row) != len(head):
                     torn = True
                     continue
-                d = dict(zip(head, row))
+                d = dict(zip(head, row, strict=False))
                 try:
                     key = (int(d["point"]), int(d["seed"]))
                 except ValueError:

@@ -20,8 +20,13 @@ from workbench.studies.sweep.executor import CONNECT_TIMEOUT_S, open_pool, run_t
 from workbench.studies.sweep.points import make_points, validate_points
 from workbench.studies.sweep.results import ResultsTable, manifest, prepare_out
 from workbench.studies.sweep.summary import format_summary, summarise
-from workbench.studies.sweep.tasks import (default_batch, error_text, evaluate_task, make_runs,
-                                           make_tasks)
+from workbench.studies.sweep.tasks import (
+    default_batch,
+    error_text,
+    evaluate_task,
+    make_runs,
+    make_tasks,
+)
 
 
 @dataclass
@@ -100,7 +105,7 @@ def run_sweep(scenario_path, *, grids=(), randoms=(), samples=None, sample_seed=
                         res.compute_seconds += result["seconds"]
                     out_rows = []
                     for p, s, status, err, kpis in rows:
-                        row = {"point": p, "seed": s, **dict(zip(keys, points[p])), **kpis,
+                        row = {"point": p, "seed": s, **dict(zip(keys, points[p], strict=True)), **kpis,
                                "status": status, "error": err}
                         out_rows.append(row)
                         if status != "ok":
