@@ -26,9 +26,9 @@ import pytest
 from hypothesis import HealthCheck, given, settings, strategies as st
 
 from workbench.errors import WorkbenchError
-from workbench.io.csvio import read_table
 from workbench.io.imu import read_imu_csv
 from workbench.io.log import info, read_log
+from workbench.models.csvio import read_table
 from workbench.scenario import load_scenario, validate
 from workbench.studies.replay import load_imu, sniff_format
 

@@ -13,12 +13,11 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from workbench import AXES
-from workbench.bench.logging import synthetic_run
+from workbench.bench.logging import bench_logging, synthetic_run
 from workbench.errors import ParameterError, WorkbenchError
 from workbench.io.log import (
     TOPICS,
     Recorder,
-    bench_logging,
     format_info,
     info,
     read_log,

@@ -8,5 +8,7 @@
   (a long logged run's peak memory), :mod:`~workbench.bench.sweep` (sweep throughput, Dask scaling,
   task overhead);
 - :mod:`~workbench.bench.baseline` — the closed loop as a plain Python loop, the loop entry's
-  baseline.
+  baseline;
+- :mod:`~workbench.bench.validation` — the paper's validation case (SISO against multibody:
+  accuracy and speed), the work of ``workbench validate`` and of the ``siso_vs_multibody`` entry.
 """

@@ -4,9 +4,8 @@ Default logging of a 1 kHz run is, per tick, one ``/tf`` FrameTransforms (5 fram
 included) and one message on each of ``/joints``, ``/vehicle`` and ``/pointing``, written in batches
 as the runner feeds them, plus the static scene once.
 
-:func:`bench_logging` times the recorder alone on synthetic data (for
-:func:`workbench.io.log.bench_logging`); the ``logging_realtime_factor`` entry times whole runs of
-the ship scenario, logged and unlogged.
+:func:`bench_logging` times the recorder alone on synthetic data; the ``logging_realtime_factor``
+entry times whole runs of the ship scenario, logged and unlogged.
 """
 
 from __future__ import annotations

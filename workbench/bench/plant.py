@@ -1,6 +1,6 @@
 """Benchmark entries of the plant (the paper's claim): SISO vs multibody, batch throughput, compile cost.
 
-- ``siso_vs_multibody`` — the validation case of :mod:`workbench.models.plant.validation` (the
+- ``siso_vs_multibody`` — the validation case of :mod:`workbench.bench.validation` (the
   Tab. 1 harmonic test, 20 s at 1 ms) on the 3×SISO model, on MuJoCo running natively and on the
   same model as a plain Python loop (:func:`python_rk4_reference`, the interpreted baseline);
 - ``batch_axis_steps_per_s`` — a parameter sweep of that case run as one batch;
@@ -50,9 +50,9 @@ def python_rk4_reference(tau, dt, J, b, T):
 
 @entry("siso_vs_multibody", "validation case: SISO vs MuJoCo native (and plain-Python RK4)")
 def _bench_siso_vs_multibody(ctx: Context) -> list[Result]:
+    from workbench.bench.validation import DT, harmonic_torque
     from workbench.models.plant import multibody, simulate_siso
     from workbench.models.plant.mechanism import paper_tab1, siso_inertias
-    from workbench.models.plant.validation import DT, harmonic_torque
 
     mech = paper_tab1()
     J, b, T = siso_inertias(mech), mech.damping, mech.coulomb

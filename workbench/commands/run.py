@@ -38,7 +38,7 @@ def command(args) -> int:
     from datetime import datetime
     from pathlib import Path
 
-    from workbench.scoring.kpi import format_kpis
+    from workbench.io.tables import format_kpis
     from workbench.sim import simulate
 
     scenario = scenario_from_args(args)

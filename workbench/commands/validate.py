@@ -1,7 +1,7 @@
 """``workbench validate``: the paper's Results (Figs. 7–8, Tab. 3) reproduced on this machine.
 
 The work — both models on the Tab. 1 harmonic test, their differences, the speed ratio, the
-plots and the MCAP log — is :mod:`workbench.models.plant.validation`; this module parses the
+plots and the MCAP log — is :mod:`workbench.bench.validation`; this module parses the
 options and prints the report (a table, or ``--json``).
 """
 
@@ -36,8 +36,8 @@ def command(args) -> int:
     import json
     from pathlib import Path
 
+    from workbench.bench import validation
     from workbench.errors import WorkbenchError
-    from workbench.models.plant import validation
 
     if args.repeats < 1:
         raise WorkbenchError(f"--repeats: must be >= 1, got {args.repeats}")
@@ -57,7 +57,7 @@ def command(args) -> int:
 
 
 def format_table(fig: dict) -> str:
-    """The human-readable report of the figures of :func:`workbench.models.plant.validation.run`."""
+    """The human-readable report of the figures of :func:`workbench.bench.validation.run`."""
     import numpy as np
 
     from workbench import AXES

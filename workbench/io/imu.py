@@ -8,7 +8,7 @@ Format (header line required, any column order, extra columns ignored)::
 the sensor frame. ``qw..qz`` is the reference orientation sensor-to-world, scalar first, ``nan``
 where the reference was lost; ``valid`` is 1 for the samples error metrics count. Errors (missing
 column, non-monotonic time, a non-finite measurement) are one-line :class:`WorkbenchError` s
-naming the file, line and column (see :func:`workbench.io.csvio.read_table`).
+naming the file, line and column (see :func:`workbench.models.csvio.read_table`).
 """
 
 from __future__ import annotations
@@ -18,7 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from workbench.errors import WorkbenchError
-from workbench.io.csvio import read_table
+from workbench.models.csvio import read_table
 
 REQUIRED = ("t", "gx", "gy", "gz", "ax", "ay", "az")
 QUAT = ("qw", "qx", "qy", "qz")
@@ -43,7 +43,7 @@ class ImuRecord:
         Samples the error metrics count.
     recovery : dict or None
         Set when the record was read with ``recover=True`` from a damaged file: what was kept
-        (``rows`` or ``messages``) and where the damage starts (see :mod:`workbench.csvio`,
+        (``rows`` or ``messages``) and where the damage starts (see :mod:`workbench.models.csvio`,
         :func:`workbench.io.log.read_log`).
     """
 

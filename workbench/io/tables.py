@@ -34,3 +34,14 @@ def table(rows, *, align: str | None = None, rule_after: int = 0, indent: str = 
     if rule_after:
         lines.insert(rule_after, indent + "  ".join("-" * w for w in widths))
     return "\n".join(lines)
+
+
+def kpi_text(value) -> str:
+    """A KPI value as the tables print it (six significant digits for a float)."""
+    return f"{value:.6g}" if isinstance(value, float) else str(value)
+
+
+def format_kpis(kpis: dict, indent: str = "") -> str:
+    """A two-column table of KPIs."""
+    return table([(key, kpi_text(value)) for key, value in kpis.items()], align="<<",
+                 indent=indent)

@@ -31,7 +31,7 @@ def open_loop_torque(cfg, t: np.ndarray, duration: float, table=None) -> np.ndar
 
 def read_torque_table(path):
     """Recorded torque CSV ``t,tau_azimuth,tau_cross_level,tau_elevation`` → (t, tau)."""
-    from workbench.io.csvio import read_columns
+    from workbench.models.csvio import read_columns
 
     cols = read_columns(path, ["t", "tau_azimuth", "tau_cross_level", "tau_elevation"])
     return cols[0], np.stack(cols[1:], axis=1)

@@ -15,6 +15,7 @@ import numba as nb
 import numpy as np
 
 import workbench._numba_cache  # noqa: F401  (before any @njit: cross-file stale-cache safety)
+from workbench.components import bus as B
 from workbench.models.angles import wrap
 
 DH_STRIDE = 6
@@ -102,6 +103,28 @@ def chain_frames(dh, o, q0, q1, q2):
     R, z1, _ = _link_s(R, q1 + dh[o1 + 3], dh[o1 + 4], dh[o1 + 5])
     R, z2, _ = _link_s(R, q2 + dh[o2 + 3], dh[o2 + 4], dh[o2 + 5])
     return R, z0, z1, z2
+
+
+@nb.njit(cache=True, inline="always")
+def chain_truth(dh, q0, q1, q2, out):
+    """``R_vehicle_dish`` and the joint axes at the true angles into the loop block ``out`` (the
+    bus, or a truth row), at :data:`~workbench.components.bus.R_VD` and
+    :data:`~workbench.components.bus.JOINT_AXES`; returned too, as tuples."""
+    R, z0, z1, z2 = chain_frames(dh, 0, q0, q1, q2)
+    for c in range(9):
+        out[B.R_VD + c] = R[c]
+    for c in range(3):
+        out[B.JOINT_AXES + c] = z0[c]
+        out[B.JOINT_AXES + 3 + c] = z1[c]
+        out[B.JOINT_AXES + 6 + c] = z2[c]
+    return R, z0, z1, z2
+
+
+@nb.njit(cache=True)
+def fill_chain_truth(dh, rows):
+    """:func:`chain_truth` for every truth row (offline driving of sensors)."""
+    for r in range(rows.shape[0]):
+        chain_truth(dh, rows[r, B.Q], rows[r, B.Q + 1], rows[r, B.Q + 2], rows[r])
 
 
 @nb.njit(cache=True, inline="always")

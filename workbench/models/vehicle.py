@@ -36,7 +36,7 @@ from scipy.interpolate import CubicSpline
 import workbench._numba_cache  # noqa: F401  (before any @njit: cross-file stale-cache safety)
 from workbench.components.schema import Fraction, NonNegative, Positive, Section, rad
 from workbench.errors import ParameterError, WorkbenchError
-from workbench.io.csvio import read_table
+from workbench.models.csvio import read_table
 
 Heading = Annotated[float, Field(ge=-360, le=360)]
 Amplitude = Annotated[float, Field(ge=0, le=90)]

@@ -217,16 +217,3 @@ def run_kpis(t, error_rad, tau=None, tau_limit=None, estimate_errors=None, *, tx
             tx = transmit_state(t, err_deg, **(mute or {}))
         out.update(compliance_kpis(check(t, err_deg, tx)))
     return out
-
-
-def kpi_text(value) -> str:
-    """A KPI value as the tables print it (six significant digits for a float)."""
-    return f"{value:.6g}" if isinstance(value, float) else str(value)
-
-
-def format_kpis(kpis: dict, indent: str = "") -> str:
-    """A two-column table of KPIs."""
-    from workbench.io.tables import table
-
-    return table([(key, kpi_text(value)) for key, value in kpis.items()], align="<<",
-                 indent=indent)

@@ -38,8 +38,7 @@ def with_chain_truth(truth: np.ndarray, dh=None) -> np.ndarray:
     (:data:`workbench.components.bus.R_VD`, :data:`~workbench.components.bus.JOINT_AXES`); ``dh``: a packed DH
     vector (default the paper's chain)."""
     from workbench.models.kinematics import DHParams
-    from workbench.models.kinematics_nb import pack_dh
-    from workbench.sim.loop import fill_chain_truth
+    from workbench.models.kinematics_nb import fill_chain_truth, pack_dh
 
     dh = pack_dh(DHParams.paper()) if dh is None else np.asarray(dh, dtype=float)
     out = np.zeros((truth.shape[0], max(B.TRUTH_SIZE, truth.shape[1])))

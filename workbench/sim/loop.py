@@ -28,7 +28,7 @@ import numpy as np
 import workbench._numba_cache  # noqa: F401  (before any @njit: the one cache mechanism)
 from workbench.components import bus as B
 from workbench.models.angles import wrap
-from workbench.models.kinematics_nb import chain_frames, rpy_rotation
+from workbench.models.kinematics_nb import chain_truth, rpy_rotation
 from workbench.models.plant.siso import net_torque, step_axis
 from workbench.sim.dispatch import floats, ints, step_at
 
@@ -50,28 +50,6 @@ def _score_pointing(bus, R, pointing):
     c0, c1, c2 = w1 * l2 - w2 * l1, w2 * l0 - w0 * l2, w0 * l1 - w1 * l0
     bus[B.POINTING_ERROR] = math.atan2(math.sqrt(c0 * c0 + c1 * c1 + c2 * c2),
                                        w0 * l0 + w1 * l1 + w2 * l2)
-
-
-@nb.njit(cache=True, inline="always")
-def chain_truth(dh, q0, q1, q2, out):
-    """``R_vehicle_dish`` and the joint axes at the true angles into the loop block ``out`` (the
-    bus, or a truth row), at :data:`~workbench.components.bus.R_VD` and
-    :data:`~workbench.components.bus.JOINT_AXES`; returned too, as tuples."""
-    R, z0, z1, z2 = chain_frames(dh, 0, q0, q1, q2)
-    for c in range(9):
-        out[B.R_VD + c] = R[c]
-    for c in range(3):
-        out[B.JOINT_AXES + c] = z0[c]
-        out[B.JOINT_AXES + 3 + c] = z1[c]
-        out[B.JOINT_AXES + 6 + c] = z2[c]
-    return R, z0, z1, z2
-
-
-@nb.njit(cache=True)
-def fill_chain_truth(dh, rows):
-    """:func:`chain_truth` for every truth row (offline driving of sensors)."""
-    for r in range(rows.shape[0]):
-        chain_truth(dh, rows[r, B.Q], rows[r, B.Q + 1], rows[r, B.Q + 2], rows[r])
 
 
 @nb.njit(cache=True, inline="always")

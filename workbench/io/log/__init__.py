@@ -83,11 +83,4 @@ TOPICS = (
 """The standard topics (see the table in the module docstring)."""
 
 
-def bench_logging(ticks: int = 60_000, rate_hz: float = 1000.0, batch: int = 5000) -> float:
-    """Seconds to log ``ticks`` ticks of default logging (see :mod:`workbench.io.log.bench`)."""
-    from workbench.bench.logging import bench_logging as run
-
-    return run(ticks, rate_hz, batch)
-
-
-__all__ = ["Log", "Recorder", "TOPICS", "Topic", "bench_logging", "format_info", "info", "read_log"]
+__all__ = ["Log", "Recorder", "TOPICS", "Topic", "format_info", "info", "read_log"]

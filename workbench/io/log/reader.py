@@ -542,7 +542,7 @@ def format_info(d: dict) -> str:
                                                  for c in d["channels"]]
     w(table(rows, align="<<>", indent="  ") + "\n")
     if d.get("kpis"):
-        from workbench.scoring.kpi import format_kpis
+        from workbench.io.tables import format_kpis
 
         w("\n  KPIs\n" + format_kpis(d["kpis"], indent="  ") + "\n")
     return out.getvalue()
