@@ -229,12 +229,12 @@ class PidReference:
         def __init__(self, law: PidLaw, a: int):
             self.law, self.a = law, a
             self.I = self.D = 0.0
-            self.y_prev = self.origin = None
-            self.ref = None
+            self.y_prev = self.origin = 0.0  # the first measurement, set by the first step
+            self.ref: ReferenceFilter | None = None  # made by the first step
 
         def step(self, r: float, y: float) -> tuple[float, dict]:
             law, a, T = self.law, self.a, self.law.T
-            if self.y_prev is None:
+            if self.ref is None:
                 self.y_prev = self.origin = y
                 self.ref = ReferenceFilter(law.reference_filter_hz, T, r)
             rate, accel = self.ref.step(r)

@@ -18,6 +18,7 @@ import contextlib
 import tempfile
 import time
 from pathlib import Path
+from typing import Any
 
 from workbench.bench.harness import Context, Result, entry, with_target
 from workbench.scenario import shipped
@@ -96,7 +97,7 @@ def dask_scaling(quick: bool = False, n: int | None = None, duration_s: float = 
     """Runs/s of a sweep on a LocalCluster of 1 and of 2 workers (warmed up), and their ratio
     (the issue's target: ≥ 1.7)."""
     n = n or (40 if quick else 800)
-    out = {"runs": n, "duration_s": duration_s}
+    out: dict[str, Any] = {"runs": n, "duration_s": duration_s}
     for k in (1, 2):
         with local_cluster(k) as pool:
             _warm(pool)
@@ -127,7 +128,7 @@ def task_overhead(quick: bool = False, workers: int = 2) -> dict:
     from workbench.studies.sweep import Pool
 
     tasks = 40 if quick else 400
-    out = {"workers": workers, "tasks": tasks}
+    out: dict[str, Any] = {"workers": workers, "tasks": tasks}
     pool = Pool.local(workers)
     try:
         _warm(pool)

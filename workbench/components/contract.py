@@ -71,7 +71,9 @@ class Fields:
         self.sizes = {k: int(v) for k, v in sizes.items()}
         self.offsets = offsets
         self.size = at
-        self.at = namedtuple("At", list(sizes))(*offsets.values())
+        # The field names are the caller's: mypy takes a named tuple of run-time names for a
+        # plain tuple (whose constructor wants one iterable), so ``at`` is Any to it.
+        self.at: Any = namedtuple("At", list(sizes))(*offsets.values())  # type: ignore[arg-type]
 
     def __repr__(self) -> str:
         return "Fields(" + ", ".join(f"{k}={v}" for k, v in self.sizes.items()) + ")"

@@ -174,6 +174,7 @@ def load_module_file(path) -> str:
             return name
     name = f"_workbench_user_{len(_LOADED_FILES)}_{path.stem}"
     spec = importlib.util.spec_from_file_location(name, path)
+    assert spec is not None and spec.loader is not None  # a .py file always has a source loader
     module = importlib.util.module_from_spec(spec)
     sys.modules[name] = module
     _LOADED_FILES[name] = str(path)

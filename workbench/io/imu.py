@@ -71,11 +71,11 @@ def read_imu_csv(path, *, recover: bool = False) -> ImuRecord:
     gyro = np.column_stack([table[c] for c in ("gx", "gy", "gz")])
     accel = np.column_stack([table[c] for c in ("ax", "ay", "az")])
     q_ref = np.column_stack([table[c] for c in QUAT]) if present else None
-    if present and not np.all(np.isnan(q_ref) == np.isnan(q_ref[:, :1])):
+    if q_ref is not None and not np.all(np.isnan(q_ref) == np.isnan(q_ref[:, :1])):
         row = int(np.argmax(np.any(np.isnan(q_ref) != np.isnan(q_ref[:, :1]), axis=1)))
         raise WorkbenchError(f"{path}: data row {row + 1}: the reference quaternion is partly nan "
                              f"(all of qw, qx, qy, qz or none)")
-    if present:
+    if q_ref is not None:
         norms = np.linalg.norm(q_ref, axis=1)
         bad = np.isfinite(norms) & (np.abs(norms - 1) > 1e-2)
         if np.any(bad):

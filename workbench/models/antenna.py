@@ -6,8 +6,12 @@ from __future__ import annotations
 import math
 import warnings
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
+
+if TYPE_CHECKING:
+    from workbench.models.kinematics import DHParams
 
 
 @dataclass
@@ -16,7 +20,7 @@ class Plant:
 
     params: np.ndarray  # (3, N_PARAMS), see workbench.models.plant.siso
     law: int
-    dh: object
+    dh: DHParams
     dh_array: np.ndarray  # packed for the compiled kinematics (workbench.models.kinematics_nb.pack_dh)
     boresight: np.ndarray
     coupling: bool

@@ -458,10 +458,12 @@ def _build_land(cfg: LandVehicle, rng, base_dir):
         peak = (rng.uniform(cfg.min_turn_rate_fraction, 1.0, n) * rad(cfg.max_turn_rate_deg_s)
                 * rng.choice([-1.0, 1.0], n))
         s = t_end + np.cumsum(gap) + np.concatenate([[0.0], np.cumsum(dur)[:-1]])
-        starts.append(s), durs.append(dur), peaks.append(peak)
+        starts.append(s)
+        durs.append(dur)
+        peaks.append(peak)
         t_end = s[-1] + dur[-1]
-    return _wave_motion(waves, cfg.heading_deg, cfg.speed_m_s, *map(np.concatenate,
-                        (starts, durs, peaks)), horizon=cfg.horizon_s)
+    return _wave_motion(waves, cfg.heading_deg, cfg.speed_m_s, np.concatenate(starts),
+                        np.concatenate(durs), np.concatenate(peaks), horizon=cfg.horizon_s)
 
 
 # --------------------------------------------------------------------------------------------- recorded
@@ -516,9 +518,10 @@ def _build_recorded(cfg: RecordedVehicle, rng, base_dir):
 
 
 # --------------------------------------------------------------------------------------------- build
-_BUILDERS = {StaticVehicle: lambda cfg, rng, base_dir: StaticMotion(
-                 (rad(cfg.roll_deg), rad(cfg.pitch_deg), math.pi / 2 - rad(cfg.heading_deg))),
-             ShipVehicle: _build_ship, LandVehicle: _build_land, RecordedVehicle: _build_recorded}
+_BUILDERS: dict[type, Callable[..., VehicleMotion]] = {
+    StaticVehicle: lambda cfg, rng, base_dir: StaticMotion(
+        (rad(cfg.roll_deg), rad(cfg.pitch_deg), math.pi / 2 - rad(cfg.heading_deg))),
+    ShipVehicle: _build_ship, LandVehicle: _build_land, RecordedVehicle: _build_recorded}
 
 
 def build(config, rng: np.random.Generator, base_dir=".") -> VehicleMotion:

@@ -10,7 +10,8 @@ holds.
 from __future__ import annotations
 
 import difflib
-from typing import Literal
+from collections.abc import Mapping
+from typing import Any, Literal
 
 from workbench.errors import WorkbenchError
 from workbench.scenario.sections import component_registry
@@ -27,7 +28,7 @@ def dotted(parts, sep: str = ".") -> str:
                     for p in map(str, parts))
 
 
-def format_error(err: dict, data: dict, model) -> str:
+def format_error(err: Mapping[str, Any], data: dict, model) -> str:
     """One pydantic error → ``key.path: message``, without union tags in the path."""
     path, node = [], data
     for part in err["loc"]:

@@ -85,9 +85,10 @@ def _scenario_model(*_versions) -> type[Section]:
         satellite=(Satellite, Satellite()),
         vehicle=(VehicleConfig, StaticVehicle()),
         input=(Input, Input()),
-        sensors=(dict[str, _component_union(SENSORS)] | None, None),
+        # (mypy takes these for type expressions; they are types made at run time)
+        sensors=(dict[str, _component_union(SENSORS)] | None, None),  # type: ignore[arg-type, misc]
         estimator=(_component_union(ESTIMATORS), None),
-        estimators=(dict[str, _component_union(ESTIMATORS)] | None, None),
+        estimators=(dict[str, _component_union(ESTIMATORS)] | None, None),  # type: ignore[arg-type, misc]
         tracking=(_component_union(TRACKERS), None),
         controller=(_component_union(CONTROLLERS), None),
         requirements=(Requirements, Requirements()),

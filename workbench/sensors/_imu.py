@@ -316,7 +316,7 @@ def build_imu(cfg, ctx, *, white, instability, walk, bias, repeat, res, lim, lev
     noise = ring + 3 * n_lat
     ints = {"every": every, "mount": int(cfg.mount == "dish"), "nlat": n_lat, "ring": ring,
             "noise": noise, "noisy": int(noisy)}
-    scratch = []  # one reused buffer of normal draws (allocating per chunk costs a third more)
+    scratch: list[np.ndarray] = []  # one reused buffer of normal draws (allocating per chunk costs a third more)
 
     def fill(first, rows, s):
         m = rows.shape[0]

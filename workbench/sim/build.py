@@ -15,6 +15,7 @@ import string
 import warnings
 import zlib
 from dataclasses import dataclass, field, replace
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -23,6 +24,9 @@ from workbench.components.contract import Component, Input, Model
 from workbench.components.registry import REGISTRIES
 from workbench.errors import UnusedSignalWarning, WorkbenchError
 from workbench.models.antenna import Plant, build_plant
+
+if TYPE_CHECKING:
+    from workbench.scenario import Scenario
 
 CHUNK_SECONDS = 10.0
 """Simulated seconds per chunk of a streamed run (the log is written chunk by chunk)."""
@@ -93,7 +97,7 @@ class BuildContext:
     """What a component's ``build(cfg, ctx)`` may use: the scenario, the time base, the plant,
     its own random stream and the signals of the scenario (by name)."""
 
-    scenario: object
+    scenario: Scenario
     dt: float
     plant_hz: float
     layout: B.BusLayout
@@ -205,7 +209,7 @@ class Instance:
     kind: str
     name: str
     where: str
-    section: object
+    section: Any  # the validated section: its fields are the component's
 
 
 def instances(cfg) -> list[Instance]:

@@ -13,6 +13,7 @@ from __future__ import annotations
 import json
 import time
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -188,7 +189,11 @@ class _Run:
 
             self.recorder = Recorder(log_path, run_metadata(scenario, stages), overwrite=overwrite)
             self.recorder.write_static_geometry(plant.dh)
-        self.parts, self.errors, self.taus, self.times, self.txs = [], [], [], [], []
+        self.parts: list[dict[str, Any]] = []  # the chunks' records (kept runs)
+        self.errors: list[np.ndarray] = []
+        self.taus: list[np.ndarray] = []
+        self.times: list[np.ndarray] = []
+        self.txs: list[np.ndarray] = []
         self.scored = scored_groups(stages)
         # estimate columns, truth columns, angle flags: all groups end to end, for the loop
         self.scored_arrays = tuple(np.array([c for g in self.scored for c in g[k]], dtype=np.int64)
@@ -218,7 +223,8 @@ class _Run:
         views = view_table([(st.f, st.i, st.s) for st in self.stages])
         status = self.status
         status[0] = -1
-        rows = run_chunk(k0, n, dt, plant.law, plant.params, self.x, plant.coupling,
+        # (mypy does not see the call signature of numba's compiled dispatcher)
+        rows = run_chunk(k0, n, dt, plant.law, plant.params, self.x, plant.coupling,  # type: ignore[call-arg]
                          plant.dh_array, exo, self.steps, views, self.every, self.ring,
                          self.latency, self.bus, self.rec_every, self.rec, self.pointing,
                          self.rate_limit, status, *self.scored_arrays, self.est_sums,
@@ -227,7 +233,7 @@ class _Run:
         # A view of the reused record buffer: only what is kept past this chunk is copied.
         rows_ = self.rec[:rows].copy() if self.keep else self.rec[:rows]
         c = self.col
-        part = {"bus": rows_, "pointing_error": rows_[:, c[B.POINTING_ERROR]]}
+        part: dict[str, Any] = {"bus": rows_, "pointing_error": rows_[:, c[B.POINTING_ERROR]]}
         if self.recorder is not None or self.keep:  # full rows: per-sample errors, boresight
             from workbench.scoring.estimates import estimate_errors
 

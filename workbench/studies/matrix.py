@@ -206,10 +206,10 @@ def bar_chart(summary: list[dict], path, title: str = "") -> Path:
     for ax, (unit, keys, limit) in zip(axes[:, 0], panels, strict=False):
         bar = 0.8 / len(keys)
         for j, k in enumerate(keys):
-            mean = [s["kpis"].get(k, {}).get("mean") for s in summary]
-            std = [s["kpis"].get(k, {}).get("std") for s in summary]
-            mean = np.array([np.nan if v is None else v for v in mean])
-            std = np.array([0.0 if v is None else v for v in std])
+            means = [s["kpis"].get(k, {}).get("mean") for s in summary]
+            stds = [s["kpis"].get(k, {}).get("std") for s in summary]
+            mean = np.array([np.nan if v is None else v for v in means])
+            std = np.array([0.0 if v is None else v for v in stds])
             ax.bar(x + (j - (len(keys) - 1) / 2) * bar, mean, bar, yerr=std, capsize=3, label=k)
         if limit is not None:
             ax.axhline(limit, color="k", lw=0.8, ls="--", label=f"{limit:g}° (47 CFR 25.222)")

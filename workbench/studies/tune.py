@@ -23,6 +23,7 @@ import sys
 import time
 import warnings
 from pathlib import Path
+from typing import TYPE_CHECKING, Literal, cast
 
 from workbench.errors import Terminated, WorkbenchError, check_stop, interruptible
 from workbench.studies.sweep import (
@@ -38,6 +39,9 @@ from workbench.studies.sweep import (
     progress_bar,
     run_tasks,
 )
+
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
 
 DEFAULT_POINT = -1
 """Point id of the untuned scenario, evaluated once per invocation for reference."""
@@ -76,7 +80,7 @@ def open_study(storage: str, name: str, maximize: bool, sampler, attrs: dict):
     """Create or load the study; refuse to continue one with another objective or direction."""
     import optuna
 
-    direction = "maximize" if maximize else "minimize"
+    direction: Literal["minimize", "maximize"] = "maximize" if maximize else "minimize"
     try:
         study = optuna.create_study(storage=storage, study_name=name, direction=direction,
                                     sampler=sampler, load_if_exists=True)
@@ -177,7 +181,7 @@ def history_plot(study, path: Path, objective: str, default=None) -> Path:
         ax.axhline(default, color="tab:gray", linestyle="--", label=f"untuned ({default:.4g})")
         ax.legend()
     ax.set_title(f"{study.study_name}: optimisation history")
-    fig = ax.figure
+    fig = cast("Figure", ax.figure)  # the axes optuna drew on a figure of its own
     fig.set_size_inches(8, 4.5)
     fig.tight_layout()
     fig.savefig(path, dpi=110)

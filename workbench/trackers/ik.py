@@ -106,7 +106,7 @@ def build_tracker(cfg: Tracking, ctx) -> Model:
 
     config = ctx.scenario.config
     params = {}
-    sources = {}
+    sources: dict[str, str | None] = {}
     if cfg.attitude == "installed":
         if config.vehicle.profile != "static":
             raise WorkbenchError("tracking.attitude: 'installed' needs a static vehicle profile")

@@ -16,11 +16,15 @@ import json
 import os
 from collections import deque
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from workbench.errors import ParameterError, WorkbenchError
 from workbench.io.log import scene, wire
+
+if TYPE_CHECKING:
+    from foxglove import Channel
 
 TF_TOPIC, TF_STATIC_TOPIC, GEOMETRY_PREFIX = "/tf", "/tf_static", "/geometry/"
 STATUS_COMPLETE, STATUS_INCOMPLETE = "complete", "incomplete"
@@ -107,7 +111,7 @@ class Recorder:
                                               writer_options=options)
         except Exception as exc:  # the SDK raises its own error types for I/O problems
             raise WorkbenchError(f"{self.part_path}: cannot open for writing ({exc})") from exc
-        self._channels: dict[str, object] = {}
+        self._channels: dict[str, Channel] = {}
         self._flat: dict[str, wire.FlatType] = {}
         self._names: dict[str, str] = {}  # message name -> topic, to keep generated names unique
         self._status: tuple[str, str] | None = None

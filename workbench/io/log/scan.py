@@ -113,6 +113,7 @@ def inflate(compression: str, data: bytes, size: int, *, partial: bool = False) 
     With ``partial`` (the data of a chunk a truncation cut), return as much as decodes; otherwise
     anything but exactly ``size`` bytes is an error (:class:`ValueError`).
     """
+    out: bytes | bytearray
     if compression == "":
         if len(data) > size and not partial:
             raise ValueError(f"holds {len(data)} bytes, more than the {size} it announces")
@@ -452,7 +453,8 @@ def _partial_chunk(body: bytes, out: Scan) -> None:
         return  # cut inside the chunk's own header: nothing of it is there
     try:
         raw = inflate(compression, body[at:], c_size, partial=True)
-        schemas, channels, messages = dict(out.schemas), dict(out.channels), {}
+        schemas, channels = dict(out.schemas), dict(out.channels)
+        messages: dict[int, tuple[list, list]] = {}
         n = _inner(raw, schemas, channels, messages, partial=True)
     except (_Bad, ValueError):
         return
@@ -463,4 +465,5 @@ def _partial_chunk(body: bytes, out: Scan) -> None:
             mine[0].extend(times)
             mine[1].extend(datas)
         kept = sum(len(t) for t, _ in messages.values())
+        assert out.damage is not None  # the caller has said where the truncation is
         out.damage += f"; {kept} messages read from its intact part"

@@ -218,16 +218,16 @@ def paper_tab1() -> Mechanism:
     ``y`` axis; the cross-level hinge (``x``) sits at the azimuth body's CS2 ``(0, 0.4, 0)``; the
     elevation hinge (``z``) at the cross-level body's CS2 ``(0, 0, 0)``.
     """
-    eye, zero = np.eye(3), np.zeros(3)
+    eye, zero, v = np.eye(3), np.zeros(3), np.array
     return Mechanism(
         bodies=(
-            Body("azimuth", 1.0, eye, zero, (0.0, 1.0, 0.0), zero),
-            Body("cross_level", 1.0, eye, zero, (1.0, 0.0, 0.0), (0.0, 0.4, 0.0)),
-            Body("elevation", 1.0, eye, zero, (0.0, 0.0, 1.0), zero),
+            Body("azimuth", 1.0, eye, zero, v([0.0, 1.0, 0.0]), zero),
+            Body("cross_level", 1.0, eye, zero, v([1.0, 0.0, 0.0]), v([0.0, 0.4, 0.0])),
+            Body("elevation", 1.0, eye, zero, v([0.0, 0.0, 1.0]), zero),
         ),
-        gravity=(0.0, -9.81, 0.0),
-        damping=0.2,
-        coulomb=10.0,
+        gravity=v([0.0, -9.81, 0.0]),
+        damping=np.full(3, 0.2),
+        coulomb=np.full(3, 10.0),
     )
 
 

@@ -76,7 +76,8 @@ def _vec(v) -> str:
 
 
 def _check_dt(dt) -> float:
-    if isinstance(dt, bool) or not (np.isscalar(dt) and math.isfinite(dt) and dt > 0):
+    scalar = bool(np.isscalar(dt))  # (not a type guard here: dt may still be a str)
+    if isinstance(dt, bool) or not (scalar and math.isfinite(dt) and dt > 0):
         raise ParameterError(f"dt: must be a finite step > 0 s, got {dt!r}")
     return float(dt)
 

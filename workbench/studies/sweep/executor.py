@@ -131,6 +131,7 @@ class Pool:
         if n < 1:
             raise WorkbenchError(f"--workers must be >= 1, got {n}")
         spec = user_code()
+        ctx: multiprocessing.context.BaseContext
         if spec["in_process"]:
             # components registered from code no worker can import (a notebook cell): only a
             # child forked from this process has them

@@ -19,7 +19,9 @@ from workbench.errors import WorkbenchError
 def split_values(text: str) -> list[str]:
     """``"1,2,[3,4],'a,b'"`` → ``["1", "2", "[3,4]", "'a,b'"]``: commas outside brackets and
     quotes separate values (each is then read as TOML, like ``--set``)."""
-    out, depth, quote, cur = [], 0, None, []
+    out: list[str] = []
+    cur: list[str] = []
+    depth, quote = 0, None
     for ch in text:
         if quote:
             quote = None if ch == quote else quote
@@ -115,7 +117,7 @@ def make_points(grids=(), randoms=(), samples=None, sample_seed: int = 0):
         raise WorkbenchError("--samples needs at least one --random key.path=lo:hi")
     if samples is not None and samples < 1:
         raise WorkbenchError(f"--samples must be >= 1, got {samples}")
-    draws = [[]]
+    draws: list[list[str]] = [[]]
     if ranges:
         rng = np.random.default_rng(sample_seed)
         draws = [[format_value(r.draw(rng)) for r in ranges] for _ in range(samples)]

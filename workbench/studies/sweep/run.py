@@ -97,6 +97,7 @@ def run_sweep(scenario_path, *, grids=(), randoms=(), samples=None, sample_seed=
                     bar.write(message, file=sys.stderr)
 
                 for i, result, error in run_tasks(pool, evaluate_task, args, notify=note):
+                    rows: list[tuple]
                     if error is not None:
                         rows = [(r.point, r.seed, "failed", error_text(error), {})
                                 for r in tasks[i]]

@@ -92,7 +92,7 @@ def evaluate_task(scenario_path: str, runs, dry: bool = False) -> dict:
                 "seconds": time.perf_counter() - t0}
     from workbench.scenario import load_scenario
 
-    rows = [None] * len(runs)
+    rows: list[tuple | None] = [None] * len(runs)
     built = []
     base = None
     for j, (p, s, ov) in enumerate(runs):
