@@ -1,9 +1,11 @@
 # Two commands set everything up on a fresh machine: `make demo` and `make test`.
+# `make lint` (ruff, mypy, the import layers) and `make test-fast` (the tests not marked slow)
+# are the quick checks while working.
 PYTHON ?= python3
 VENV   := .venv
 BIN    := $(VENV)/bin
 
-.PHONY: install install-test demo test clean
+.PHONY: install install-test demo lint test test-fast clean
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -33,6 +35,17 @@ CHECKED := scenarios/paper_validation.toml scenarios/static_station.toml \
 test: install-test
 	$(BIN)/workbench check $(CHECKED) --baseline scenarios/baseline.json --junit logs/check.xml
 	$(BIN)/python -m pytest
+
+# The configuration of each tool is in pyproject.toml ([tool.ruff], [tool.mypy], [tool.importlinter]).
+lint: install-test
+	$(BIN)/ruff check .
+	$(BIN)/mypy
+	$(BIN)/lint-imports
+
+# Under a minute: fuzzing rounds, Dask clusters, the viewer, real-subprocess interruptions, long
+# runs, worker-process sweeps and the notebook are marked slow and left to `make test`.
+test-fast: install-test
+	$(BIN)/python -m pytest -m "not slow"
 
 clean:
 	rm -rf $(VENV) build *.egg-info

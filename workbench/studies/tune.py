@@ -133,7 +133,7 @@ def nested(overrides: dict) -> dict:
     return out
 
 
-def _evaluate(pool, scenario_path, sets, points, seeds, base_seed):
+def _evaluate(pool, scenario_path, sets, points, seeds, base_seed) -> dict[int, list]:
     """Mean objective inputs: ``{point: [(status, error, kpis) per seed]}`` for ``points``
     (``{point id: overrides}``), on ``pool``."""
     runs = [Run(p, base_seed + n, list(sets) + ov + [f"seed={base_seed + n}"])
