@@ -42,8 +42,8 @@ lint: install-test
 	$(BIN)/mypy
 	$(BIN)/lint-imports
 
-# Under a minute: fuzzing rounds, Dask clusters, the viewer, real-subprocess interruptions, long
-# runs, worker-process sweeps and the notebook are marked slow and left to `make test`.
+# Under a minute (~45 s warm here): the tests marked slow (see the marker in pyproject.toml) are
+# left to `make test`.
 test-fast: install-test
 	$(BIN)/python -m pytest -m "not slow"
 

@@ -195,6 +195,7 @@ def test_synthetic_rotation_accuracy_and_bias(seed):
     assert np.all(np.sqrt(ekf.cov_diag[-1, 3:]) < 0.02 * DEG)
 
 
+@pytest.mark.slow
 def test_bias_converges_in_motion_without_rest():
     # no rest at all: the bias is observable only through the accelerometer as the sensor turns;
     # the defaults allow for 1.5 % gyro scale error, so this is slower than at rest
@@ -225,6 +226,7 @@ def test_heading_aiding_hook():
 # covariance consistency (NEES) on a linear-ish case
 
 
+@pytest.mark.slow
 def test_ekf_nees_consistent_over_monte_carlo():
     fs, duration, seeds = 100.0, 40.0, 40
     t = np.arange(0.0, duration, 1 / fs)

@@ -172,6 +172,7 @@ def test_csv_recover_keeps_the_rows_before_the_damage():
 
 
 # --------------------------------------------------------------------------------------------- subprocess
+@pytest.mark.slow
 @pytest.mark.parametrize("args, status, fragment", [
     (["run", "scenario/rate_sensor.toml", "--no-log"], 2, "sensors.gyro.rate_hz"),
     (["info", "mcap/truncated_mid_chunk.mcap"], 2, "--recover"),

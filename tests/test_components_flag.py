@@ -8,6 +8,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 ROOT = Path(__file__).resolve().parents[1]
 
 COMPONENT = '''
@@ -48,6 +50,7 @@ def _files(tmp_path):
     return component, scenario, marker
 
 
+@pytest.mark.slow
 def test_a_component_file_named_on_the_command_line_provides_the_controller(tmp_path):
     component, scenario, marker = _files(tmp_path)
     out = workbench("--components", str(component), "run", str(scenario), "--no-log", "--json")
@@ -56,6 +59,7 @@ def test_a_component_file_named_on_the_command_line_provides_the_controller(tmp_
     assert '"pointing_error_max_deg"' in out.stdout  # the run finished and scored
 
 
+@pytest.mark.slow
 def test_without_the_flag_the_controller_is_unknown_and_the_file_is_not_imported(tmp_path):
     component, scenario, marker = _files(tmp_path)
     out = workbench("run", str(scenario), "--no-log")
@@ -66,6 +70,7 @@ def test_without_the_flag_the_controller_is_unknown_and_the_file_is_not_imported
     assert not marker.exists()
 
 
+@pytest.mark.slow
 def test_a_bad_components_path_is_one_error_line_and_exit_2(tmp_path):
     _, scenario, _ = _files(tmp_path)
     broken = tmp_path / "broken.py"

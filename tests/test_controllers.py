@@ -364,6 +364,12 @@ def _inputs(k, T):
     return r, y, rate
 
 
+def first_fast(cases):
+    """The first case in ``make test-fast``, the others (a Python reference run per case) slow."""
+    return [cases[0], *(pytest.param(*(c if isinstance(c, tuple) else (c,)), marks=pytest.mark.slow)
+                        for c in cases[1:])]
+
+
 PID_CASES = [
     {"anti_windup": "back-calculation"},
     {"anti_windup": "conditional", "b_weight": 0.6, "feedforward": True},
@@ -373,7 +379,7 @@ PID_CASES = [
 ]
 
 
-@pytest.mark.parametrize("extra", PID_CASES)
+@pytest.mark.parametrize("extra", first_fast(PID_CASES))
 def test_compiled_pid_equals_its_python_reference(extra):
     ctrl, cfg, layout, ctx = build({"type": "pid", "angle_source": "truth", **extra},
                                    antenna={"coulomb_nm": [0.4, 0.3, 0.25]})
@@ -404,7 +410,7 @@ CASCADE_CASES = [
 ]
 
 
-@pytest.mark.parametrize("extra, with_base", CASCADE_CASES)
+@pytest.mark.parametrize("extra, with_base", first_fast(CASCADE_CASES))
 def test_compiled_cascade_equals_its_python_reference(extra, with_base):
     sensors = dict(SENSORS) if with_base else {k: v for k, v in SENSORS.items() if k != "base"}
     estimator = {"type": "kalman", "base_gyro": "base" if with_base else None}
@@ -470,7 +476,7 @@ LQG_CASES = [
 ]
 
 
-@pytest.mark.parametrize("extra, with_estimator", LQG_CASES)
+@pytest.mark.parametrize("extra, with_estimator", first_fast(LQG_CASES))
 def test_compiled_lqg_equals_its_python_reference(extra, with_estimator):
     kw = {"sensors": SENSORS, "estimator": {"type": "kalman", "base_gyro": "base"}} \
         if with_estimator else {}
@@ -549,6 +555,7 @@ def test_closed_loop_runs_in_the_runner_and_settles(controller):
     assert np.max(np.abs(r.q[-100:] - r.q_ref[-100:])) < np.radians(0.01)
 
 
+@pytest.mark.slow
 def test_workbench_design_prints_margins_and_writes_the_plot(tmp_path, capsys):
     from workbench.commands.design import main
 

@@ -27,6 +27,7 @@ def _check(text: str) -> None:
     assert fig["alpha-beta"][0] < 0.5 * fig["kalman"][0]
 
 
+@pytest.mark.slow
 def test_the_example_runs_as_a_script():
     out = subprocess.run([sys.executable, str(EXAMPLE)], cwd=ROOT, capture_output=True,
                          text=True, timeout=600)

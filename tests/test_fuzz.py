@@ -156,6 +156,7 @@ def _only_workbench_errors(fn, *args, **kw):
 
 
 # --------------------------------------------------------------------------------------------- scenarios
+@pytest.mark.slow
 @FUZZ
 @given(data=st.data())
 def test_scenario_loader_on_random_and_mutated_files(valid, tmp_path, data):
@@ -173,6 +174,7 @@ _LEAF = st.one_of(st.none(), st.booleans(), st.integers(-2**70, 2**70),
                   st.dictionaries(st.text(max_size=6), st.integers(), max_size=2))
 
 
+@pytest.mark.slow
 @FUZZ
 @given(data=st.data())
 def test_scenario_validation_on_mutated_values(valid, data):
@@ -202,6 +204,7 @@ def test_scenario_validation_on_mutated_values(valid, data):
 
 
 # --------------------------------------------------------------------------------------------- logs
+@pytest.mark.slow
 @FUZZ
 @given(data=st.data())
 def test_log_readers_on_random_and_mutated_mcap(valid, tmp_path, data):
@@ -219,6 +222,7 @@ def test_log_readers_on_random_and_mutated_mcap(valid, tmp_path, data):
 
 
 # --------------------------------------------------------------------------------------------- CSV
+@pytest.mark.slow
 @FUZZ
 @given(data=st.data())
 def test_csv_readers_on_random_and_mutated_files(valid, tmp_path, data):
@@ -233,6 +237,7 @@ def test_csv_readers_on_random_and_mutated_files(valid, tmp_path, data):
                                    recover=recover)
 
 
+@pytest.mark.slow
 @FUZZ
 @given(data=st.data())
 def test_replay_input_sniffing_and_loading(valid, tmp_path, data):

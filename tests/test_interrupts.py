@@ -39,6 +39,7 @@ def wait_for_data(part: Path, proc: subprocess.Popen, size: int = 5_000_000,
     pytest.fail("the run wrote nothing in time")
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("sig,code,word", [(signal.SIGINT, 130, "SIGINT"),
                                             (signal.SIGTERM, 143, "SIGTERM")])
 def test_a_signal_finalises_the_log_as_incomplete_with_the_stop_time(tmp_path, sig, code, word):
@@ -58,6 +59,7 @@ def test_a_signal_finalises_the_log_as_incomplete_with_the_stop_time(tmp_path, s
     assert 0 < t_stop < 3600 and abs(t_last - t_stop) < 10.5  # up to the last finished chunk
 
 
+@pytest.mark.slow
 def test_kill_9_leaves_a_part_file_that_recover_reads(tmp_path, capsys):
     log = tmp_path / "run.mcap"
     proc = start_run(log)

@@ -4,11 +4,14 @@ inputs; extrapolated to one hour at 1 kHz with full logging it stays under 2 GiB
 
 from pathlib import Path
 
+import pytest
+
 from workbench.bench.memory import peak_rss_of_run
 
 ROOT = Path(__file__).resolve().parents[1]
 
 
+@pytest.mark.slow
 def test_a_logged_run_streams_and_an_hour_fits_in_2_gib(tmp_path):
     scenario = ROOT / "scenarios" / "ship_tracking.toml"
     peak_rss_of_run(scenario, 0.5, tmp_path / "warm.mcap")  # compiled kernels in the cache

@@ -5,6 +5,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 ROOT = Path(__file__).resolve().parents[1]
 
 PLUGIN = '''
@@ -47,6 +49,7 @@ def workbench(args, path):
                           text=True, env=env, cwd=str(ROOT))
 
 
+@pytest.mark.slow
 def test_a_plugin_named_on_the_command_line_registers_its_components(tmp_path):
     marker = tmp_path / "imported"
     path = site(tmp_path, marker)
@@ -57,6 +60,7 @@ def test_a_plugin_named_on_the_command_line_registers_its_components(tmp_path):
     assert marker.read_text() == "imported"
 
 
+@pytest.mark.slow
 def test_nothing_is_imported_unless_named(tmp_path):
     marker = tmp_path / "imported"
     path = site(tmp_path, marker)

@@ -118,6 +118,7 @@ def wait_rows(path, n, proc, timeout=120):
         time.sleep(0.05)
 
 
+@pytest.mark.slow
 def test_dask_sweep_gives_the_local_table_and_the_direct_runs(cluster, tmp_path, capsys):
     from workbench.scenario import load_scenario
     from workbench.sim import simulate
@@ -146,6 +147,7 @@ def test_dask_sweep_gives_the_local_table_and_the_direct_runs(cluster, tmp_path,
     assert [e["point"] for e in local["best"]] == sorted(means, key=means.get)
 
 
+@pytest.mark.slow
 def test_a_point_that_raises_is_failed_and_the_rest_completes(cluster, tmp_path, capsys):
     # 400 Hz: no rate PI with positive gains exists (the design raises when the run is built).
     out = sweep_json(capsys, "--grid", "controller.design.rate_crossover_hz=30,400,45", *SHORT,
@@ -158,6 +160,7 @@ def test_a_point_that_raises_is_failed_and_the_rest_completes(cluster, tmp_path,
     assert float(rows[(2, 2)]["pointing_error_p95_deg"]) > 0
 
 
+@pytest.mark.slow
 def test_unknown_sort_kpi_stops_after_the_first_task(cluster, tmp_path, capsys):
     assert main(["sweep", SHIP, *GRID, *SHORT, "--scheduler", cluster.address, "--batch", "1",
                  "--out", str(tmp_path), "--sort", "pointing_error_p59_deg",
@@ -166,6 +169,7 @@ def test_unknown_sort_kpi_stops_after_the_first_task(cluster, tmp_path, capsys):
     assert len(err.splitlines()) == 1 and "pointing_error_p95_deg" in err
 
 
+@pytest.mark.slow
 def test_tune_on_the_cluster(cluster, tmp_path, capsys):
     import optuna
 
@@ -177,6 +181,7 @@ def test_tune_on_the_cluster(cluster, tmp_path, capsys):
     assert len(study.trials) == 4 and report["complete"] == 4
 
 
+@pytest.mark.slow
 def test_dask_workers_load_the_components_file_of_the_sweep(cluster, tmp_path):
     from test_sweep_components import (
         CONTROLLER,
@@ -202,6 +207,7 @@ def test_dask_workers_load_the_components_file_of_the_sweep(cluster, tmp_path):
         CONTROLLERS.unregister(name)
 
 
+@pytest.mark.slow
 def test_a_killed_dask_worker_costs_a_retry_not_the_sweep(cluster, tmp_path):
     victim = start_worker(cluster.address, cluster.tmp, "victim")
     try:
@@ -222,6 +228,7 @@ def test_a_killed_dask_worker_costs_a_retry_not_the_sweep(cluster, tmp_path):
         stop([victim])
 
 
+@pytest.mark.slow
 def test_a_killed_local_worker_costs_a_retry_not_the_sweep(tmp_path):
     import psutil
 
@@ -244,6 +251,7 @@ def test_a_killed_local_worker_costs_a_retry_not_the_sweep(tmp_path):
     assert [r["error"] for r in rows.values() if r["status"] != "ok"] == []
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("sig, status", [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
 def test_interrupted_sweep_keeps_its_rows(tmp_path, sig, status):
     results = tmp_path / "results.csv"
@@ -262,6 +270,7 @@ def test_interrupted_sweep_keeps_its_rows(tmp_path, sig, status):
                for r in rows.values())
 
 
+@pytest.mark.slow
 def test_resume_skips_finished_rows(cluster, tmp_path, capsys):
     args = [*GRID, *SHORT, "--scheduler", cluster.address, "--out", str(tmp_path)]
     first = sweep_json(capsys, *args)
@@ -303,6 +312,7 @@ def test_bad_points_fail_before_anything_runs(tmp_path, capsys, args, fragments)
     assert time.monotonic() - t0 < 10
 
 
+@pytest.mark.slow
 def test_unreachable_scheduler_is_one_error_line_within_seconds(tmp_path):
     from workbench.errors import WorkbenchError
     from workbench.studies.sweep import Pool

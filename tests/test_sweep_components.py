@@ -92,6 +92,7 @@ def unregister():
         CONTROLLERS.unregister(name)
 
 
+@pytest.mark.slow
 def test_a_components_file_is_loaded_by_local_workers(tmp_path, unregister):
     name = "sweep-file-torque"
     code = tmp_path / "file_torque.py"
@@ -117,6 +118,7 @@ def in_process_controller(name):
     return module
 
 
+@pytest.mark.slow
 def test_in_process_components_reach_local_workers_forked_from_this_process(
         tmp_path, register, monkeypatch):
     name = "sweep-cell-torque"
@@ -150,6 +152,7 @@ def test_in_process_components_and_a_dask_scheduler_is_one_error_line(tmp_path, 
     assert not (tmp_path / "x" / "results.csv").exists()
 
 
+@pytest.mark.slow
 def test_a_worker_that_cannot_load_the_components_fails_its_runs_in_one_line(
         tmp_path, monkeypatch):
     missing = tmp_path / "gone.py"

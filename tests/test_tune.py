@@ -28,6 +28,7 @@ def trials(report):
     return [(t.number, t.state.name, t.params, t.value) for t in study.trials]
 
 
+@pytest.mark.slow
 def test_seeded_tune_is_reproducible_and_continues(tmp_path, capsys):
     from workbench.scenario import load_scenario
     from workbench.sim import simulate
@@ -87,6 +88,7 @@ def test_a_study_keeps_its_direction(tmp_path, capsys):
     assert "maximize" in capsys.readouterr().err
 
 
+@pytest.mark.slow
 def test_sigterm_keeps_the_study_and_exits_143(tmp_path):
     import signal
     import sqlite3
@@ -119,6 +121,7 @@ def test_sigterm_keeps_the_study_and_exits_143(tmp_path):
     assert count("COMPLETE") >= 4 and count("RUNNING") == 0  # nothing left half-done
 
 
+@pytest.mark.slow
 def test_tune_workers_load_the_components_file(tmp_path, capsys):
     from test_sweep_components import CONTROLLER, REGISTER, direct_kpis, scenario_file
 

@@ -266,6 +266,7 @@ def _not_blank(pixels, min_colours):
     assert len(colours) >= min_colours and drawn > 0.01, (len(colours), drawn)
 
 
+@pytest.mark.slow
 def test_viewer_shows_the_saved_recording(rrd, tmp_path):
     png = screenshot(rrd, tmp_path / "view.png")
     view3d = _region(png, 0.0, 0.06, 0.42, 0.95)  # left: the antenna
@@ -277,6 +278,7 @@ def test_viewer_shows_the_saved_recording(rrd, tmp_path):
     assert _share(plots, (255, 90, 90)) > 2e-4 and _share(plots, (90, 220, 120)) > 2e-4  # roll, pitch
 
 
+@pytest.mark.slow
 def test_viewer_shows_rerun_own_mcap_import(run_log, tmp_path):
     png = screenshot(run_log, tmp_path / "mcap.png")
     view3d = _region(png, 0.15, 0.06, 0.78, 0.7)  # rerun's default layout: one 3D view in the middle
