@@ -111,3 +111,24 @@ def test_design_returns_python_control_objects():
         assert wcp / (2 * math.pi) == pytest.approx(loop.crossover_hz, rel=0.02)
     step = ct.step_response(position.closed, T=np.arange(0, 0.5, 1e-3))
     assert step.outputs[-1] == pytest.approx(1.0, abs=0.02)  # the position loop settles on r
+
+
+@pytest.mark.slow
+def test_a_sweep_from_python_is_the_cli_sweep(tmp_path, capsys):
+    """The same grid through wb.sweep and `workbench sweep`: the same table, run for run."""
+    import csv
+
+    grid = ["controller.design.position_crossover_hz=6,8"]
+    res = wb.sweep(SHIP, grid=grid, seeds=2, sets=["duration_s=1"], workers=1,
+                   out=tmp_path / "api")
+    assert res.evaluated == 4 and res.failed == 0
+    capsys.readouterr()
+    assert main(["sweep", str(SHIP), "--grid", grid[0], "--seeds", "2", "--set", "duration_s=1",
+                 "--workers", "1", "--out", str(tmp_path / "cli"), "--no-progress"]) == 0
+
+    def table(folder):
+        with open(folder / "results.csv") as fh:
+            return sorted(tuple(sorted(r.items())) for r in csv.DictReader(fh))
+
+    assert table(tmp_path / "api") == table(tmp_path / "cli")
+    assert len(res.rows) == 4

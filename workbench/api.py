@@ -91,7 +91,7 @@ def sweep(scenario_path, *, grid=(), random=(), samples: int | None = None, seed
           resume: bool = False, force: bool = False, batch: int | None = None,
           sample_seed: int = 0, progress: bool = False):
     """A sweep as ``workbench sweep`` runs it (the same table in ``out/results.csv``); returns the
-    :class:`~workbench.studies.sweep.SweepResult` (``.rows()`` gives the table)."""
+    :class:`~workbench.studies.sweep.SweepResult` (``.rows``: the table by (point, seed))."""
     from workbench.studies.sweep import run_sweep
 
     out = Path(out) if out is not None else Path("logs") / f"sweep-{Path(scenario_path).stem}"

@@ -45,6 +45,7 @@ from estimators.attitude.params import (
     _REST_RATE_FLOOR,
 )
 from estimators.attitude.quaternion import _normalise, _qexp, _qmul, _rotmat, _tilt_init
+from workbench.models.angles import wrap
 
 Constants = namedtuple("Constants", [
     "sg2",  # gyro white noise density² [rad²/s]
@@ -327,7 +328,7 @@ def _heading_update(q, b, P, R, PH, K, dx, fl, heading, aligned, c):
     if not c2 > 1e-6:  # yaw is undefined looking straight up/down
         return aligned
     yaw = np.arctan2(R[1, 0], R[0, 0])
-    y = (heading - yaw + np.pi) % (2.0 * np.pi) - np.pi
+    y = wrap(heading - yaw)
     # ∂yaw/∂δθ for q ← Exp(δθ) ⊗ q: tilting a pitched sensor moves its yaw too
     h0 = -R[2, 0] * R[0, 0] / c2
     h1 = -R[2, 0] * R[1, 0] / c2

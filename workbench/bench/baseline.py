@@ -69,7 +69,7 @@ def run(scenario, seconds: float) -> float:
         # tracker: IK of the line of sight under the vehicle attitude
         target = kin.ikine(los, rpy, plant.dh)
         tau = np.empty(3)
-        for a in range(3):
+        for a in range(3):  # plain-Python arithmetic on purpose (this is the baseline's cost)
             step = math.atan2(math.sin(target[a] - ref[a]), math.cos(target[a] - ref[a]))
             ref[a] += min(max(step, -slew), slew)  # slew-limited acquisition, as the tracker
             e = math.atan2(math.sin(ref[a] - est[a]), math.cos(ref[a] - est[a]))

@@ -141,7 +141,7 @@ class _Run:
     """One run's state between chunks: its stages, plant state, record and KPI inputs."""
 
     def __init__(self, scenario, motion, log_path, *, keep: bool, overwrite: bool,
-                 record: np.ndarray | None = None, chunk_seconds: float = 10.0):
+                 record: np.ndarray | None = None, chunk_seconds: float):
         """``record``: a record buffer to share with the other runs of a batch (each run
         consumes its rows within :meth:`advance`, before the next run writes them)."""
         from workbench.models import kinematics as kin
