@@ -245,7 +245,7 @@ def cascade_step(f, i, s, bus, k):
 
 
 class CascadeReference:
-    """Readable reference of :func:`cascade_step`, kinematics through :mod:`workbench.kinematics`
+    """Readable reference of :func:`cascade_step`, kinematics through :mod:`workbench.models.kinematics`
     (numpy frames, ``np.linalg.solve``) rather than the compiled Cramer's rule."""
 
     def __init__(self, law: CascadeLaw, dh):

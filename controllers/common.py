@@ -58,7 +58,7 @@ class AxisModel:
 
     Viscous friction ``b`` is kept; Coulomb friction ``coulomb`` is left out of the linear model
     (it is a relay, not a gain: the integrator and the optional compensation deal with it).
-    ``T`` is the controller period and ``delay_s`` the command latency (``Built.latency`` plant
+    ``T`` is the controller period and ``delay_s`` the command latency (``Model.latency`` plant
     steps), both part of the sampled model the designs and reports use.
     """
 

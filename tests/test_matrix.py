@@ -8,7 +8,7 @@ import numba as nb
 import numpy as np
 import pytest
 
-from workbench.commands import compare as logcompare
+from workbench.commands import compare
 from workbench.components import CONTROLLERS, STEP_SIGNATURE, Fields, Model, Output, Spec
 from workbench.components.schema import Section
 from workbench.errors import WorkbenchError
@@ -168,18 +168,18 @@ def two_logs(tmp_path_factory):
 def test_compare_two_logs(two_logs, tmp_path, capsys):
     (a, ra), (b, rb) = two_logs
     png = tmp_path / "cmp.png"
-    assert logcompare.main([str(a), str(b)], plot=png, as_json=True) == 0
+    assert compare.main([str(a), str(b)], plot=png, as_json=True) == 0
     out = json.loads(capsys.readouterr().out)
     assert [x["path"] for x in out["logs"]] == [str(a), str(b)]
     assert out["logs"][0]["kpis"] == pytest.approx(ra.kpis)
     assert out["logs"][1]["kpis"] == pytest.approx(rb.kpis)
     assert out["logs"][0]["scenario"] == "estimator_bench" and out["logs"][0]["seed"] == "11"
     assert png.read_bytes()[:4] == b"\x89PNG"
-    run = logcompare.load(a)
+    run = compare.load(a)
     np.testing.assert_allclose(run["error_deg"], np.degrees(ra.pointing_error), rtol=1e-12)
     np.testing.assert_allclose(run["t"], ra.t, atol=1e-9)
 
-    logcompare.main([str(a), str(b)], plot=png)
+    compare.main([str(a), str(b)], plot=png)
     lines = capsys.readouterr().out.splitlines()
     assert lines[0].split() == ["log", "bench-none", "bench-test-dither"]
     row = next(line for line in lines if line.startswith("pointing_error_rms_deg "))
@@ -190,22 +190,22 @@ def test_compare_two_logs(two_logs, tmp_path, capsys):
 def test_compare_errors_name_the_file(tmp_path, two_logs):
     missing = tmp_path / "gone.mcap"
     with pytest.raises(WorkbenchError, match="gone.mcap: no such log file"):
-        logcompare.main([str(two_logs[0][0]), str(missing)])
+        compare.main([str(two_logs[0][0]), str(missing)])
     junk = tmp_path / "junk.mcap"
     junk.write_text("not a log\n")
     with pytest.raises(WorkbenchError, match="junk.mcap: not an MCAP file"):
-        logcompare.main([str(junk)])
+        compare.main([str(junk)])
     from workbench.io.log import Recorder
 
     empty = tmp_path / "empty.mcap"
     Recorder(empty).close()
     with pytest.raises(WorkbenchError, match="empty.mcap: not a workbench run log"):
-        logcompare.main([str(empty)])
+        compare.main([str(empty)])
     with pytest.raises(WorkbenchError, match="at least one"):
-        logcompare.main([])
+        compare.main([])
 
 
 def test_log_labels_stay_distinct():
-    assert logcompare.labels(["a/run.mcap", "b/run.mcap"]) == ["a/run", "b/run"]
-    assert logcompare.labels(["x.mcap", "y.mcap"]) == ["x", "y"]
-    assert logcompare.labels(["x.mcap", "x.mcap"]) == ["1:x", "2:x"]
+    assert compare.labels(["a/run.mcap", "b/run.mcap"]) == ["a/run", "b/run"]
+    assert compare.labels(["x.mcap", "y.mcap"]) == ["x", "y"]
+    assert compare.labels(["x.mcap", "x.mcap"]) == ["1:x", "2:x"]

@@ -1,8 +1,8 @@
 """Building blocks of the scenario schema.
 
 Every component module (vehicle, sensors, estimators, controllers …) declares the configuration
-it accepts as a :class:`Section` next to its code; :mod:`workbench.config` assembles them into the
-scenario file's schema. Sections are strict: an unknown key, a wrong type or an out-of-range value
+it accepts as a :class:`Section` next to its code; :mod:`workbench.scenario.model` assembles them
+into the scenario file's schema. Sections are strict: an unknown key, a wrong type or an out-of-range value
 is an error, never silently ignored.
 
 Units: SI everywhere, except that angles in the file are in degrees and then their key ends in

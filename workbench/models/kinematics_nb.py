@@ -1,6 +1,6 @@
 """Compiled (numba) kinematics shared by the runner, the sensors and the estimators.
 
-The DH chain of :mod:`workbench.kinematics` (the readable numpy reference these are tested
+The DH chain of :mod:`workbench.models.kinematics` (the readable numpy reference these are tested
 against) written for use inside compiled loops: rotations are row-major 9-vectors, the DH
 parameters a flat vector of :data:`DH_SIZE` values, per joint ``[a, d, alpha, offset, cos alpha,
 sin alpha]`` (:func:`pack_dh`) — the twist's cosine and sine are constants, and every chain
