@@ -9,31 +9,9 @@ import sys
 from pathlib import Path
 
 import pytest
+from user_controller import controller_source
 
 ROOT = Path(__file__).resolve().parents[1]
-
-COMPONENT = '''
-from typing import Literal
-import numba as nb
-from workbench.components import CONTROLLERS, STEP_SIGNATURE, Model, Output, Spec
-from workbench.components.schema import Section
-
-open(MARKER, "w").write("imported")
-
-class Cfg(Section):
-    type: Literal["user-hold"] = "user-hold"
-
-SPEC = Spec(outputs=(Output("torque", signal="tau_cmd"),))
-I = SPEC.I
-
-@nb.njit(STEP_SIGNATURE, cache=False)
-def _step(f, i, s, bus, k):
-    bus[i[I.torque]] = 0.0
-
-@CONTROLLERS.register("user-hold", Cfg, SPEC, _step, "controller of a user's file")
-def build(cfg, ctx):
-    return Model()
-'''
 
 
 def workbench(*args):
@@ -44,7 +22,7 @@ def workbench(*args):
 def _files(tmp_path):
     marker = tmp_path / "imported"
     component = tmp_path / "my_controller.py"
-    component.write_text(f"MARKER = {str(marker)!r}\n" + COMPONENT)
+    component.write_text(controller_source("user-hold", marker=marker))
     scenario = tmp_path / "s.toml"
     scenario.write_text('duration_s = 0.1\n[controller]\ntype = "user-hold"\n')
     return component, scenario, marker

@@ -6,36 +6,14 @@ import sys
 from pathlib import Path
 
 import pytest
+from user_controller import controller_source
 
 ROOT = Path(__file__).resolve().parents[1]
-
-PLUGIN = '''
-from typing import Literal
-import numba as nb
-from workbench.components import CONTROLLERS, STEP_SIGNATURE, Model, Output, Spec
-from workbench.components.schema import Section
-
-class Cfg(Section):
-    type: Literal["ext-hold"] = "ext-hold"
-
-SPEC = Spec(outputs=(Output("torque", signal="tau_cmd"),))
-I = SPEC.I
-
-@nb.njit(STEP_SIGNATURE, cache=False)
-def _step(f, i, s, bus, k):
-    bus[i[I.torque]] = 0.0
-
-@CONTROLLERS.register("ext-hold", Cfg, SPEC, _step, "third-party test controller")
-def build(cfg, ctx):
-    return Model()
-'''
-
 
 def site(tmp_path, marker):
     """A directory that looks like an installed distribution with one entry point; importing the
     plugin module writes ``marker`` (so the test sees whether it was ever imported)."""
-    (tmp_path / "extplug.py").write_text(f"open({str(marker)!r}, 'w').write('imported')\n"
-                                         + PLUGIN)
+    (tmp_path / "extplug.py").write_text(controller_source("ext-hold", marker=marker))
     info = tmp_path / "extplug-1.0.dist-info"
     info.mkdir()
     (info / "METADATA").write_text("Metadata-Version: 2.1\nName: extplug\nVersion: 1.0\n")

@@ -12,47 +12,13 @@ import sys
 import types
 
 import pytest
+from user_controller import controller_source
 
 from workbench.components.registry import CONTROLLERS, load_module_file, user_code
 from workbench.errors import WorkbenchError
 from workbench.scenario import load_scenario
 from workbench.sim import simulate
 from workbench.studies import sweep
-
-CONTROLLER = '''
-from typing import Literal
-
-import numba as nb
-
-from workbench.components import CONTROLLERS, STEP_SIGNATURE, Fields, Model, Output, Spec
-from workbench.components.schema import Section
-
-
-class Cfg(Section):
-    type: Literal["{name}"] = "{name}"
-    torque_nm: float = 0.1
-
-
-SPEC = Spec(params=Fields(torque=1), outputs=(Output("torque", signal="tau_cmd"),))
-I, P = SPEC.I, SPEC.P
-
-
-@nb.njit(STEP_SIGNATURE, cache=False)
-def step(f, i, s, bus, k):
-    for a in range(3):
-        bus[i[I.torque] + a] = f[P.torque]
-
-
-def build(cfg, ctx):
-    return Model(params={{"torque": cfg.torque_nm}})
-'''
-"""A constant torque on every axis; ``{name}`` is its type. Registered by the file itself (the
-``--components`` case) or by the test (the in-process case)."""
-
-REGISTER = '''
-
-CONTROLLERS.register("{name}", Cfg, SPEC, step, "sweep test controller")(build)
-'''
 
 GRID = ["controller.torque_nm=0.1,0.5"]
 
@@ -96,7 +62,7 @@ def unregister():
 def test_a_components_file_is_loaded_by_local_workers(tmp_path, unregister):
     name = "sweep-file-torque"
     code = tmp_path / "file_torque.py"
-    code.write_text(CONTROLLER.format(name=name) + REGISTER.format(name=name))
+    code.write_text(controller_source(name, torque_nm=0.1))
     unregister(name)
     module = load_module_file(code)
     assert str(code) in user_code()["files"] and not user_code()["in_process"]
@@ -112,7 +78,7 @@ def test_a_components_file_is_loaded_by_local_workers(tmp_path, unregister):
 def in_process_controller(name):
     """The controller's code executed into a module object nobody can import by name."""
     module = types.ModuleType(f"_sweep_test_unimportable_{name.replace('-', '_')}")
-    exec(compile(CONTROLLER.format(name=name), "<notebook cell>", "exec"), module.__dict__)
+    exec(compile(controller_source(name, torque_nm=0.1, register=False), "<notebook cell>", "exec"), module.__dict__)
     assert module.__name__ not in sys.modules
     assert importlib.util.find_spec(module.__name__) is None
     return module
