@@ -183,20 +183,15 @@ def test_tune_on_the_cluster(cluster, tmp_path, capsys):
 
 @pytest.mark.slow
 def test_dask_workers_load_the_components_file_of_the_sweep(cluster, tmp_path):
-    from test_sweep_components import (
-        CONTROLLER,
-        GRID,
-        REGISTER,
-        assert_rows_are_the_direct_runs,
-        scenario_file,
-    )
+    from test_sweep_components import GRID, assert_rows_are_the_direct_runs, scenario_file
+    from user_controller import controller_source
 
     from workbench.components.registry import CONTROLLERS, load_module_file
     from workbench.studies.sweep import run_sweep
 
     name = "sweep-dask-file-torque"
     code = tmp_path / "dask_file_torque.py"
-    code.write_text(CONTROLLER.format(name=name) + REGISTER.format(name=name))
+    code.write_text(controller_source(name, torque_nm=0.1))
     try:
         load_module_file(code)
         path = scenario_file(tmp_path, name)

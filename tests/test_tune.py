@@ -123,13 +123,14 @@ def test_sigterm_keeps_the_study_and_exits_143(tmp_path):
 
 @pytest.mark.slow
 def test_tune_workers_load_the_components_file(tmp_path, capsys):
-    from test_sweep_components import CONTROLLER, REGISTER, direct_kpis, scenario_file
+    from test_sweep_components import direct_kpis, scenario_file
+    from user_controller import controller_source
 
     from workbench.components.registry import CONTROLLERS, load_module_file
 
     name = "tune-file-torque"
     code = tmp_path / "tune_file_torque.py"
-    code.write_text(CONTROLLER.format(name=name) + REGISTER.format(name=name))
+    code.write_text(controller_source(name, torque_nm=0.1))
     try:
         load_module_file(code)
         path = scenario_file(tmp_path, name)
