@@ -47,7 +47,8 @@ def build(controller, sensors=None, estimator=None, antenna=None, plant_hz=1000.
         data["estimator"] = estimator
     scenario = scenario_from_dict(data)
     _, layout, ctx, stages = build_stages(scenario)
-    return stages[-1], scenario.config.controller, layout, ctx
+    ctrl = next(st for st in stages if st.name == "controller")
+    return ctrl, scenario.config.controller, layout, ctx
 
 
 def run(ctrl, bus, k):

@@ -114,8 +114,17 @@ def test_estimator_stays_bounded_and_recovers_after_every_fault(faulted):
         assert err[w].max() < 0.02, (flt.kind, "recovery", err[w].max())
 
 
-def test_mute_fires_within_100_ms_whenever_pointing_is_lost(faulted):
-    sc, r = faulted
+@pytest.fixture(scope="module")
+def faulted_ideal():
+    """The same faults with an ideal pointing-error sensor in the monitor (a study mode)."""
+    sc = load_scenario(ROOT / "scenarios" / "sensor_faults.toml",
+                       ["compliance.error_source=truth"])
+    return sc, simulate(sc, keep=True)
+
+
+def test_on_the_true_error_the_mute_fires_within_100_ms_whenever_pointing_is_lost(faulted_ideal):
+    """The mute logic itself (timing of rules (b) and (c)), fed the true error."""
+    sc, r = faulted_ideal
     k = r.kpis
     assert k["cfr25222_late_mutes"] == 0 and k["cfr25222_early_resumes"] == 0
     t = r.t
@@ -132,3 +141,21 @@ def test_mute_fires_within_100_ms_whenever_pointing_is_lost(faulted):
         assert np.any(tx[j:j + 101] == 0)
     assert lost >= 5  # dropout, stuck, saturation, the gyro gap and the INS gap lose the pointing
     assert k["mute_count"] >= lost
+
+
+def test_the_terminal_mutes_on_what_it_sees(faulted):
+    """With its own estimate the terminal mutes when its estimated error passes the threshold —
+    within the mute delay of that moment, every time — and not otherwise: a fault it cannot see
+    (the INS frozen in a gap: the held attitude makes the dish look on target) goes unmuted until
+    the attitude comes back, and 25.222 is judged on the truth, so it counts."""
+    from workbench.scoring.compliance import transmit_state
+
+    sc, r = faulted
+    bound = r.signals["monitor"][:, 1]
+    # the decisions are the mute logic's on the terminal's own bound, sample for sample
+    np.testing.assert_array_equal(r.transmit, transmit_state(r.t, bound))
+    t, pe = r.t, np.degrees(r.pointing_error)
+    gap = next(f for f in sc.config.faults if f.sensor == "ahrs" and f.kind == "gap")
+    w = (t >= gap.start_s + 0.3) & (t < gap.start_s + gap.duration_s)
+    assert pe[w].max() > 5.0 and np.all(bound[w] < 0.5) and np.all(r.transmit[w] == 1)
+    assert r.kpis["cfr25222_pass"] is False and r.kpis["cfr25222_transmit_violations"] > 0

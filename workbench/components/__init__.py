@@ -26,6 +26,7 @@ from workbench.components.registry import (
     CONTROLLERS,
     ESTIMATORS,
     FAULTS,
+    MONITORS,
     REGISTRIES,
     SENSORS,
     TRACKERS,
@@ -37,6 +38,6 @@ from workbench.components.registry import (
 from workbench.components.schema import Fraction, NonNegative, Positive, Section, rad
 
 __all__ = ["KINDS", "STEP_FUNCTION", "STEP_SIGNATURE", "Component", "Fields", "Input", "Model",
-           "Output", "Scored", "Spec", "CONTROLLERS", "ESTIMATORS", "FAULTS", "REGISTRIES",
-           "SENSORS", "TRACKERS", "Registry", "discover", "load_module_file", "load_plugins",
+           "Output", "Scored", "Spec", "CONTROLLERS", "ESTIMATORS", "FAULTS", "MONITORS",
+           "REGISTRIES", "SENSORS", "TRACKERS", "Registry", "discover", "load_module_file", "load_plugins",
            "Fraction", "NonNegative", "Positive", "Section", "rad"]

@@ -24,7 +24,7 @@ from workbench.components.contract import STEP_FUNCTION, STEP_SIGNATURE, Fields 
 
 LOOP = Fields(time=1, q=3, qd=3, tau=3, tau_cmd=3, vehicle_rpy=3, vehicle_omega=3,
               vehicle_alpha=3, q_ref=3, vehicle_accel=3, boresight=3, pointing_error=1,
-              r_vehicle_dish=9, joint_axes=9)
+              r_vehicle_dish=9, joint_axes=9, transmit=1)
 """The loop block of the bus (SI units):
 
 ``time`` [s]; ``q``, ``qd`` joint angles [rad] and rates [rad/s]; ``tau`` the torque applied over
@@ -33,7 +33,8 @@ this step after latency and saturation [N·m]; ``tau_cmd`` the controller's outp
 velocity and acceleration; ``q_ref`` the joint reference the controller tracks [rad];
 ``vehicle_accel`` linear acceleration, world frame, without gravity [m/s²]; ``boresight`` (world)
 and ``pointing_error`` [rad], computed on log ticks only (scoring); ``r_vehicle_dish`` (row-major)
-and ``joint_axes`` (z_0, z_1, z_2 in vehicle coordinates) at the true angles, once per step."""
+and ``joint_axes`` (z_0, z_1, z_2 in vehicle coordinates) at the true angles, once per step;
+``transmit`` the terminal's transmit state (1 on, 0 muted), driven by its monitor."""
 
 T = LOOP.at
 # The offsets as module constants, for the compiled code (numba freezes module globals).
@@ -42,9 +43,10 @@ VEH_RPY, VEH_OMEGA, VEH_ALPHA, Q_REF, VEH_ACCEL = (T.vehicle_rpy, T.vehicle_omeg
                                                    T.vehicle_alpha, T.q_ref, T.vehicle_accel)
 BORESIGHT, POINTING_ERROR, R_VD, JOINT_AXES = (T.boresight, T.pointing_error,
                                                T.r_vehicle_dish, T.joint_axes)
+TRANSMIT = T.transmit
 TRUTH_SIZE = LOOP.size
 
-COMMANDS = ("q_ref", "tau_cmd")
+COMMANDS = ("q_ref", "tau_cmd", "transmit")
 """Signals of the loop block that a stage drives (:attr:`Output.signal`)."""
 CLOCK = ("time",)
 TRUTH = tuple(n for n in LOOP.sizes if n not in COMMANDS + CLOCK)
@@ -78,10 +80,11 @@ class Slot:
 _COLUMNS = {"time": ["t"], "vehicle_rpy": ["roll", "pitch", "yaw"],
             "pointing_error": ["error"],
             "r_vehicle_dish": [f"r{i}{j}" for i in range(3) for j in range(3)],
-            "joint_axes": [f"z{j}_{c}" for j in range(3) for c in "xyz"]}
+            "joint_axes": [f"z{j}_{c}" for j in range(3) for c in "xyz"], "transmit": ["on"]}
 _UNITS = {"time": "s", "q": "rad", "qd": "rad/s", "tau": "N·m", "tau_cmd": "N·m",
           "vehicle_rpy": "rad", "vehicle_omega": "rad/s", "vehicle_alpha": "rad/s²",
-          "q_ref": "rad", "vehicle_accel": "m/s²", "pointing_error": "rad"}
+          "q_ref": "rad", "vehicle_accel": "m/s²", "pointing_error": "rad",
+          "transmit": "1 on, 0 muted"}
 _AXIS_SLOTS = ("q", "qd", "tau", "tau_cmd", "q_ref")
 
 TRUTH_SLOTS = [Slot(name, LOOP.offsets[name],

@@ -45,8 +45,9 @@ it is compiled once and cached for every combination of components."""
 
 STEP_FUNCTION = types.FunctionType(STEP_SIGNATURE)
 
-KINDS = ("sensor", "fault", "estimator", "tracker", "controller")
-"""Component kinds, in the order their stages run within a plant step."""
+KINDS = ("sensor", "fault", "estimator", "tracker", "controller", "monitor")
+"""Component kinds, in the order their stages run within a plant step (the monitor — the
+terminal's transmit decision — last, on what the others have just computed)."""
 
 
 class Fields:

@@ -36,7 +36,8 @@ from pathlib import Path
 from workbench.components.contract import KINDS, Component, Spec
 from workbench.errors import WorkbenchError
 
-PACKAGES = ("workbench.sensors", "workbench.trackers", "estimators", "controllers")
+PACKAGES = ("workbench.sensors", "workbench.trackers", "workbench.monitors", "estimators",
+            "controllers")
 """The packages of the built-in components (discovered: every module in them is imported)."""
 
 PLUGIN_GROUP = "satcom_workbench.components"
@@ -65,10 +66,11 @@ def discover() -> None:
 class Registry:
     """Components of one kind, by name."""
 
-    def __init__(self, kind: str):
+    def __init__(self, kind: str, default: str | None = None):
         if kind not in KINDS:
             raise ValueError(f"unknown component kind {kind!r}")
         self.kind = kind
+        self.default = default  # the type of a section that names none
         self._items: dict[str, Component] = {}
         self.version = 0  # bumped on every change (the scenario schema is rebuilt)
 
@@ -215,6 +217,7 @@ def load_user_code(spec: dict | None) -> None:
 SENSORS = Registry("sensor")
 FAULTS = Registry("fault")
 ESTIMATORS = Registry("estimator")
-TRACKERS = Registry("tracker")
+TRACKERS = Registry("tracker", default="ik")
 CONTROLLERS = Registry("controller")
-REGISTRIES = {r.kind: r for r in (SENSORS, FAULTS, ESTIMATORS, TRACKERS, CONTROLLERS)}
+MONITORS = Registry("monitor", default="mute")
+REGISTRIES = {r.kind: r for r in (SENSORS, FAULTS, ESTIMATORS, TRACKERS, CONTROLLERS, MONITORS)}

@@ -88,6 +88,25 @@ def _link_s(R, th, ca, sa):
 
 
 @nb.njit(cache=True, inline="always")
+def boresight_error(R, roll, pitch, yaw, b0, b1, b2, l0, l1, l2):
+    """The boresight in the world frame and its angle to the line of sight ``l`` (world, unit).
+
+    ``R`` is ``R_vehicle_dish`` (9-tuple), ``(roll, pitch, yaw)`` the vehicle attitude, ``b`` the
+    boresight in the dish frame. Returns ``(w0, w1, w2, angle)``: what the loop scores with the
+    true state, and what a terminal computes from its estimates."""
+    Rv = rpy_rotation(roll, pitch, yaw)
+    v0 = R[0] * b0 + R[1] * b1 + R[2] * b2
+    v1 = R[3] * b0 + R[4] * b1 + R[5] * b2
+    v2 = R[6] * b0 + R[7] * b1 + R[8] * b2
+    w0 = Rv[0] * v0 + Rv[1] * v1 + Rv[2] * v2
+    w1 = Rv[3] * v0 + Rv[4] * v1 + Rv[5] * v2
+    w2 = Rv[6] * v0 + Rv[7] * v1 + Rv[8] * v2
+    c0, c1, c2 = w1 * l2 - w2 * l1, w2 * l0 - w0 * l2, w0 * l1 - w1 * l0
+    return w0, w1, w2, math.atan2(math.sqrt(c0 * c0 + c1 * c1 + c2 * c2),
+                                  w0 * l0 + w1 * l1 + w2 * l2)
+
+
+@nb.njit(cache=True, inline="always")
 def chain_frames(dh, o, q0, q1, q2):
     """``R_vehicle_dish`` and the joint axes at joint angles ``(q0, q1, q2)``, as tuples; the
     packed DH table is ``dh[o : o + DH_SIZE]`` (a parameter vector and an offset, no view).

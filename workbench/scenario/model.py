@@ -14,15 +14,15 @@ from typing import Annotated, Any, Union
 
 from pydantic import BaseModel, Field, ValidationError, create_model, model_validator
 
-from workbench.components.registry import CONTROLLERS, ESTIMATORS, SENSORS, TRACKERS
+from workbench.components.registry import CONTROLLERS, ESTIMATORS, MONITORS, SENSORS, TRACKERS
 from workbench.components.schema import Positive, Section
 from workbench.components.timebase import whole_fraction
 from workbench.errors import WorkbenchError
 from workbench.models.vehicle import StaticVehicle, VehicleConfig
 from workbench.scenario.messages import ConfigError, dotted, format_error
 from workbench.scenario.sections import (
+    SECTIONS,
     Antenna,
-    Compliance,
     Input,
     Log,
     Rates,
@@ -46,10 +46,10 @@ def _component_union(registry):
 
 def scenario_model() -> type[Section]:
     """The pydantic model of a whole scenario file, for the components registered now."""
-    for reg in (SENSORS, ESTIMATORS, TRACKERS, CONTROLLERS):
+    for reg in (SENSORS, ESTIMATORS, TRACKERS, CONTROLLERS, MONITORS):
         reg.names()  # import the packages that register components
     return _scenario_model(SENSORS.version, ESTIMATORS.version, TRACKERS.version,
-                           CONTROLLERS.version)
+                           CONTROLLERS.version, MONITORS.version)
 
 
 @functools.cache
@@ -60,7 +60,7 @@ def _scenario_model(*_versions) -> type[Section]:
         def _check_components(self):
             found = [(field, getattr(self, field), reg) for field, reg in
                      (("estimator", ESTIMATORS), ("tracking", TRACKERS),
-                      ("controller", CONTROLLERS))]
+                      ("controller", CONTROLLERS), ("compliance", MONITORS))]
             found += [(dotted(["sensors", n]), v, SENSORS) for n, v in (self.sensors or {}).items()]
             found += [(dotted(["estimators", n]), v, ESTIMATORS)
                       for n, v in (self.estimators or {}).items()]
@@ -92,7 +92,8 @@ def _scenario_model(*_versions) -> type[Section]:
         tracking=(_component_union(TRACKERS), None),
         controller=(_component_union(CONTROLLERS), None),
         requirements=(Requirements, Requirements()),
-        compliance=(Compliance, Compliance()),
+        # every run has its transmit decision: the default monitor unless the file names one
+        compliance=(_component_union(MONITORS), MONITORS.get(MONITORS.default or "mute").config()),
         scoring=(Scoring, Scoring()),
         log=(Log, Log()),
         faults=(list[Fault], []),
@@ -102,6 +103,7 @@ def _scenario_model(*_versions) -> type[Section]:
 def validate(data: dict, source: str = "<scenario>"):
     """Validate raw scenario ``data``; errors are one :class:`ConfigError` line."""
     model = scenario_model()
+    data = with_default_types(data)
     try:
         scenario = model.model_validate(data)
     except ValidationError as exc:
@@ -114,6 +116,19 @@ def validate(data: dict, source: str = "<scenario>"):
         raise ConfigError(f"{source}: not a valid scenario ({type(exc).__name__}: {exc})") from None
     _check_timing(scenario, data, source)
     return scenario
+
+
+def with_default_types(data: dict) -> dict:
+    """``data`` with the default ``type`` filled into a single component section that names none
+    (``[tracking]`` is ``"ik"``, ``[compliance]`` ``"mute"``; the resolved config says so)."""
+    if not isinstance(data, dict):
+        return data
+    out = dict(data)
+    for key, registry in SECTIONS.items():
+        section = out.get(key)
+        if registry.default and isinstance(section, dict) and "type" not in section:
+            out[key] = {"type": registry.default, **section}
+    return out
 
 
 MAX_STEPS = 1e10

@@ -14,7 +14,7 @@ from typing import Annotated, Literal
 import numpy as np
 from pydantic import Field, model_validator
 
-from workbench.components.registry import CONTROLLERS, ESTIMATORS, SENSORS, TRACKERS
+from workbench.components.registry import CONTROLLERS, ESTIMATORS, MONITORS, SENSORS, TRACKERS
 from workbench.components.schema import NonNegative, Positive, Section
 
 PerAxis = tuple[float, float, float]
@@ -114,15 +114,6 @@ class Scoring(Section):
     acquisition_hold_s: Positive = 1.0
 
 
-class Compliance(Section):
-    """The terminal's transmit-mute logic (47 CFR 25.222: mute within 100 ms above 0.5°)."""
-
-    mute_threshold_deg: Positive = 0.5
-    mute_delay_s: NonNegative = 0.05
-    resume_deg: Positive = 0.2
-    resume_dwell_s: NonNegative = 0.0
-
-
 class Requirements(Section):
     """KPI limits that ``workbench check`` enforces (a missing key is not checked)."""
 
@@ -138,4 +129,9 @@ def component_registry(path):
         return None
     if path[0] in ("sensors", "estimators"):
         return (SENSORS if path[0] == "sensors" else ESTIMATORS) if len(path) >= 2 else None
-    return {"estimator": ESTIMATORS, "tracking": TRACKERS, "controller": CONTROLLERS}.get(path[0])
+    return SECTIONS.get(path[0])
+
+
+SECTIONS = {"estimator": ESTIMATORS, "tracking": TRACKERS, "controller": CONTROLLERS,
+            "compliance": MONITORS}
+"""The single component sections of a scenario and their registries."""

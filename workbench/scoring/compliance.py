@@ -51,38 +51,47 @@ TIME_TOL_S = 1e-9
 _TX, _PENDING, _DETECT_T, _RUN_T = range(4)  # MuteLogic state: tx, mute pending, times
 
 
+MUTE_STATE = 4
+"""Floats of the mute logic's state: transmitting, mute pending, detection time, start of the
+in-tolerance run while muted (NaN: none)."""
+
+
+@nb.njit(cache=True, inline="always")
+def mute_step(state, o, t, e, thr, delay, resume, dwell, tol):
+    """One sample of the terminal's state machine (the module doc's timing): the error ``e``
+    [deg] at time ``t`` → 1 transmitting, 0 muted; ``state[o : o + MUTE_STATE]`` carries it."""
+    tx = state[o + _TX] > 0.5
+    pending = state[o + _PENDING] > 0.5
+    out = 0
+    if tx:
+        if not pending and not e <= thr:  # written so that NaN detects
+            pending = True
+            state[o + _DETECT_T] = t
+        if pending and t - state[o + _DETECT_T] >= delay - tol:
+            tx = False
+            pending = False
+            state[o + _RUN_T] = np.nan  # the resume run starts after the mute sample
+        else:
+            out = 1
+    else:
+        if e <= resume:
+            if state[o + _RUN_T] != state[o + _RUN_T]:  # NaN: this sample starts a run
+                state[o + _RUN_T] = t
+            if t - state[o + _RUN_T] >= dwell - tol:
+                tx = True
+        else:
+            state[o + _RUN_T] = np.nan
+        out = 1 if tx else 0
+    state[o + _TX] = 1.0 if tx else 0.0
+    state[o + _PENDING] = 1.0 if pending else 0.0
+    return out
+
+
 @nb.njit(cache=True)
 def _mute_kernel(t, e, thr, delay, resume, dwell, tol, state, out):
-    """The terminal's state machine over one chunk; ``state`` carries over between chunks."""
-    tx = state[_TX] > 0.5
-    pending = state[_PENDING] > 0.5
-    detect_t = state[_DETECT_T]
-    run_t = state[_RUN_T]  # start of the current in-tolerance run while muted; NaN: none
+    """:func:`mute_step` over one chunk; ``state`` carries over between chunks."""
     for j in range(t.shape[0]):
-        if tx:
-            if not pending and not e[j] <= thr:  # written so that NaN detects
-                pending = True
-                detect_t = t[j]
-            if pending and t[j] - detect_t >= delay - tol:
-                tx = False
-                pending = False
-                run_t = np.nan  # the resume run starts after the mute sample
-                out[j] = 0
-            else:
-                out[j] = 1
-        else:
-            if e[j] <= resume:
-                if run_t != run_t:  # NaN: this sample starts a run
-                    run_t = t[j]
-                if t[j] - run_t >= dwell - tol:
-                    tx = True
-            else:
-                run_t = np.nan
-            out[j] = 1 if tx else 0
-    state[_TX] = 1.0 if tx else 0.0
-    state[_PENDING] = 1.0 if pending else 0.0
-    state[_DETECT_T] = detect_t
-    state[_RUN_T] = run_t
+        out[j] = mute_step(state, 0, t[j], e[j], thr, delay, resume, dwell, tol)
 
 
 def _check_params(mute_threshold_deg, mute_delay_s, resume_deg, resume_dwell_s):

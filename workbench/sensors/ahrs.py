@@ -36,6 +36,9 @@ class AhrsConfig(Section):
     drift_time_s: Positive = 60.0
     bias_deg: tuple[float, float, float] = (0.0, 0.0, 0.0)  # roll, pitch, yaw
     latency_s: NonNegative = 0.0
+    # What the terminal is told of it (the datasheet's 1σ: roll/pitch, heading [deg]); default
+    # the root sum square of its noise and drift. The terminal cannot know bias_deg.
+    accuracy_deg: tuple[NonNegative, NonNegative] | None = None
 
 
 SPEC = Spec(params=Fields(sigma=3, phi=1, drive=3, bias=3),

@@ -3,7 +3,8 @@ built, wired and given its state.
 
 Stages run in this order within a plant step: the sensors (``[sensors.<name>]``, in the file's
 order), the fault stage (``[[faults]]``), the estimators (``[estimator]``, then
-``[estimators.<name>]``), the tracker (``[tracking]``) and the controller (``[controller]``).
+``[estimators.<name>]``), the tracker (``[tracking]``), the controller (``[controller]``) and the
+monitor (``[compliance]``: the terminal's transmit decision).
 Every stage's output slots are allocated first, in that order, so the bus layout depends on the
 scenario alone (a log's bus is rebuilt exactly); then each component is built and its declared
 inputs are wired by name (:func:`resolve`: one message for a missing or mis-sized signal).
@@ -226,6 +227,8 @@ def instances(cfg) -> list[Instance]:
         out.append(Instance("tracker", "tracker", "tracking", cfg.tracking))
     if cfg.controller is not None:
         out.append(Instance("controller", "controller", "controller", cfg.controller))
+    if getattr(cfg, "compliance", None) is not None:
+        out.append(Instance("monitor", "monitor", "compliance", cfg.compliance))
     return out
 
 

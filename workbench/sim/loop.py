@@ -28,7 +28,7 @@ import numpy as np
 import workbench._numba_cache  # noqa: F401  (before any @njit: the one cache mechanism)
 from workbench.components import bus as B
 from workbench.models.angles import wrap
-from workbench.models.kinematics_nb import chain_truth, rpy_rotation
+from workbench.models.kinematics_nb import boresight_error, chain_truth
 from workbench.models.plant.siso import net_torque, step_axis
 from workbench.sim.dispatch import floats, ints, step_at
 
@@ -38,18 +38,11 @@ def _score_pointing(bus, R, pointing):
     """True boresight (world) and its angle to the line of sight, into the loop block.
 
     ``R`` is ``R_vehicle_dish`` (9-tuple) at the step's joint angles."""
-    Rv = rpy_rotation(bus[B.VEH_RPY], bus[B.VEH_RPY + 1], bus[B.VEH_RPY + 2])
-    b0 = R[0] * pointing[3] + R[1] * pointing[4] + R[2] * pointing[5]
-    b1 = R[3] * pointing[3] + R[4] * pointing[4] + R[5] * pointing[5]
-    b2 = R[6] * pointing[3] + R[7] * pointing[4] + R[8] * pointing[5]
-    w0 = Rv[0] * b0 + Rv[1] * b1 + Rv[2] * b2
-    w1 = Rv[3] * b0 + Rv[4] * b1 + Rv[5] * b2
-    w2 = Rv[6] * b0 + Rv[7] * b1 + Rv[8] * b2
+    w0, w1, w2, angle = boresight_error(R, bus[B.VEH_RPY], bus[B.VEH_RPY + 1], bus[B.VEH_RPY + 2],
+                                        pointing[3], pointing[4], pointing[5], pointing[0],
+                                        pointing[1], pointing[2])
     bus[B.BORESIGHT], bus[B.BORESIGHT + 1], bus[B.BORESIGHT + 2] = w0, w1, w2
-    l0, l1, l2 = pointing[0], pointing[1], pointing[2]
-    c0, c1, c2 = w1 * l2 - w2 * l1, w2 * l0 - w0 * l2, w0 * l1 - w1 * l0
-    bus[B.POINTING_ERROR] = math.atan2(math.sqrt(c0 * c0 + c1 * c1 + c2 * c2),
-                                       w0 * l0 + w1 * l1 + w2 * l2)
+    bus[B.POINTING_ERROR] = angle
 
 
 @nb.njit(cache=True, inline="always")

@@ -145,7 +145,6 @@ class _Run:
         """``record``: a record buffer to share with the other runs of a batch (each run
         consumes its rows within :meth:`advance`, before the next run writes them)."""
         from workbench.models import kinematics as kin
-        from workbench.scoring.compliance import MuteLogic
         from workbench.scoring.estimates import scored_groups
         from workbench.sim.dispatch import step_table
 
@@ -177,9 +176,10 @@ class _Run:
         # error) — a whole bus row per step would be ~20 times the memory traffic.
         full = keep or log_path is not None
         self.rec_cols = np.zeros(0, dtype=np.int64) if full else \
-            np.array([B.TIME, B.TAU, B.TAU + 1, B.TAU + 2, B.POINTING_ERROR], dtype=np.int64)
-        self.col = {c: c for c in (B.TIME, B.TAU, B.POINTING_ERROR)} if full else \
-            {B.TIME: 0, B.TAU: 1, B.POINTING_ERROR: 4}
+            np.array([B.TIME, B.TAU, B.TAU + 1, B.TAU + 2, B.POINTING_ERROR, B.TRANSMIT],
+                     dtype=np.int64)
+        self.col = {c: c for c in (B.TIME, B.TAU, B.POINTING_ERROR, B.TRANSMIT)} if full else \
+            {B.TIME: 0, B.TAU: 1, B.POINTING_ERROR: 4, B.TRANSMIT: 5}
         shape = (self.chunk // rec_every + 1, layout.size if full else self.rec_cols.size)
         self.rec = record if record is not None and record.shape == shape else np.empty(shape)
         self.recorder = None
@@ -199,7 +199,6 @@ class _Run:
         self.scored_arrays = tuple(np.array([c for g in self.scored for c in g[k]], dtype=np.int64)
                                    for k in (1, 2, 3))
         self.est_sums = np.zeros((self.scored_arrays[0].size, 4))
-        self.mute = MuteLogic(**cfg.compliance.model_dump())
         self.rate_limit = np.full(3, np.radians(cfg.antenna.max_rate_deg_s))
         self.status = np.full(2, -1, dtype=np.int64)
         self.t_done = 0.0
@@ -239,7 +238,8 @@ class _Run:
 
             part["boresight"] = rows_[:, B.BORESIGHT:B.BORESIGHT + 3]
             part["estimate_errors"] = estimate_errors(rows_, self.scored)
-        part["tx"] = self.mute.update(rows_[:, c[B.TIME]], np.degrees(part["pointing_error"]))
+        # the terminal's own transmit decision, as its monitor took it in the loop
+        part["tx"] = rows_[:, c[B.TRANSMIT]].astype(np.int8)
         self.errors.append(part["pointing_error"].copy())
         self.taus.append(rows_[:, c[B.TAU]:c[B.TAU] + 3].copy())
         self.times.append(rows_[:, c[B.TIME]].copy())

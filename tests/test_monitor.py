@@ -1,0 +1,70 @@
+"""The terminal's transmit decision from what it knows (``[compliance]``, the ``mute`` monitor):
+it cannot see an error its sensors do not report, it does not transmit on sensors that cannot
+support the requirement, and the truth is only for judging it."""
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import workbench as wb
+from workbench.scoring.compliance import transmit_state
+
+ROOT = Path(__file__).resolve().parents[1]
+SHIP = ROOT / "scenarios" / "ship_tracking.toml"
+SHORT = ["duration_s=20"]
+
+
+@pytest.fixture(scope="module")
+def ship():
+    return wb.simulate(SHIP, sets=SHORT)
+
+
+def test_the_bound_is_the_estimate_plus_the_declared_accuracy(ship):
+    """bound − estimate = 2·√(σ_t² + (σ_h·cos el)² + σ_j²) from the AHRS's noise and drift and
+    the 16-bit encoder's count/√12 (the ship scenario's figures, written out here)."""
+    sc = wb.load(SHIP)
+    from workbench.models.antenna import line_of_sight
+
+    el = math.asin(line_of_sight(sc.config)[2])
+    tilt, heading = math.hypot(0.01, 0.02), math.hypot(0.02, 0.05)
+    joint = 360.0 / 65536 / math.sqrt(12.0)
+    expect = 2.0 * math.sqrt(tilt ** 2 + (heading * math.cos(el)) ** 2 + joint ** 2)
+    m = ship.signals["monitor"]
+    np.testing.assert_allclose(m[:, 1] - m[:, 0], expect, rtol=1e-12)
+    np.testing.assert_array_equal(ship.transmit, transmit_state(ship.t, m[:, 1]))
+
+
+def test_an_ins_bias_the_terminal_cannot_know_is_transmitted_through_and_judged():
+    """A 0.8° heading bias of the INS: the terminal's own estimate looks as good as without it,
+    so it transmits as often — and 25.222, judged on the true error, fails."""
+    plain = wb.simulate(SHIP, sets=SHORT, keep=False).kpis
+    biased = wb.simulate(SHIP, sets=SHORT + ["sensors.ahrs.bias_deg=[0.0, 0.0, 0.8]"],
+                         keep=False).kpis
+    assert biased["tx_fraction"] == pytest.approx(plain["tx_fraction"], abs=0.01)
+    assert plain["cfr25222_pass"] is True
+    assert biased["cfr25222_pass"] is False and biased["cfr25222_transmit_violation_s"] > 10
+
+
+def test_sensors_that_cannot_support_the_requirement_never_transmit():
+    """A maritime-grade attitude source declared at 0.1° tilt / 0.3° heading: its bound never
+    comes under the 0.2° resume threshold, so the terminal never transmits (and complies)."""
+    k = wb.simulate(SHIP, sets=SHORT + ["sensors.ahrs.accuracy_deg=[0.1, 0.3]"], keep=False).kpis
+    assert k["tx_fraction"] == 0.0 and k["cfr25222_pass"] is True
+
+
+def test_no_attitude_source_no_transmission():
+    """The paper's open-loop case has no sensors: its pointing is unknown to the terminal."""
+    r = wb.simulate(ROOT / "scenarios" / "paper_validation.toml", sets=["duration_s=2"])
+    assert np.all(r.transmit == 0) and np.all(np.isinf(r.signals["monitor"][:, 0]))
+
+
+def test_the_ideal_mode_mutes_on_the_truth_and_says_so(tmp_path):
+    from workbench.io.log import read_log
+
+    log = tmp_path / "ideal.mcap"
+    r = wb.simulate(SHIP, log, sets=SHORT + ["compliance.error_source=truth"])
+    np.testing.assert_array_equal(r.transmit,
+                                  transmit_state(r.t, np.degrees(r.pointing_error)))
+    assert "mutes on the true pointing error" in read_log(log).metadata["ideal"]["compliance"]

@@ -1,0 +1,187 @@
+"""``mute``: the terminal's transmit decision, from what the terminal knows (``[compliance]``).
+
+At its rate the monitor estimates its own pointing error — the angle between the boresight as
+the terminal sees it (its estimated joint angles through the DH chain, its estimated vehicle
+attitude: the tracker's attitude source) and the line of sight — and bounds it with what it is
+told about its sensors: the declared attitude accuracy (roll/pitch σ_t, heading σ_h; an AHRS's
+``accuracy_deg``, else its noise and drift) seen at the satellite's elevation ``el``, and the
+joint-angle accuracy (an encoder's count/√12 unless declared)::
+
+    bound = ê + confidence · √(σ_t² + (σ_h·cos el)² + σ_j²)
+
+The mute logic of 47 CFR 25.222 (:func:`workbench.scoring.compliance.mute_step`) runs on that
+bound: the terminal mutes within ``mute_delay_s`` once it exceeds ``mute_threshold_deg`` and
+resumes once it has stayed ≤ ``resume_deg`` for ``resume_dwell_s``. It comes up muted. An error it
+cannot know — an INS bias, a mount misalignment — it cannot mute on: the rule is judged on the true
+error against these decisions, so such a terminal fails it, as a real one would. A terminal whose
+declared sensors cannot support the resume threshold never transmits, and ``tx_fraction`` shows it.
+Without an attitude source or joint angles the error is unknown and the terminal stays muted.
+
+``error_source = "truth"``: an ideal pointing-error sensor, for studies — the same logic on the
+true error (labelled in the log's ``ideal`` metadata).
+
+Slot ``monitor``: ``error_deg`` (ê), ``bound_deg``, ``transmit``; the loop signal ``transmit``.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Literal
+
+import numba as nb
+import numpy as np
+from pydantic import model_validator
+
+from workbench.components import (
+    MONITORS,
+    STEP_SIGNATURE,
+    Fields,
+    Input,
+    Model,
+    NonNegative,
+    Output,
+    Positive,
+    Section,
+    bus as B,
+)
+from workbench.components.contract import Spec
+from workbench.errors import WorkbenchError
+from workbench.models.kinematics_nb import DH_SIZE, boresight_error, chain_frames
+from workbench.scoring.compliance import MUTE_STATE, TIME_TOL_S, mute_step
+
+COLUMNS = ("error_deg", "bound_deg", "transmit")
+
+
+class MuteConfig(Section):
+    """The terminal's transmit-mute logic (47 CFR 25.222: mute within 100 ms above 0.5°)."""
+
+    type: Literal["mute"] = "mute"
+    mute_threshold_deg: Positive = 0.5
+    mute_delay_s: NonNegative = 0.05
+    resume_deg: Positive = 0.2
+    resume_dwell_s: NonNegative = 0.0
+    error_source: Literal["estimate", "truth"] = "estimate"  # "truth": an ideal sensor (studies)
+    confidence: NonNegative = 2.0  # σ multiples of the declared accuracy added to the estimate
+    attitude: str | None = None  # the vehicle attitude used; default: the tracker's
+    joint_accuracy_deg: NonNegative | None = None  # default: the encoder's count/√12
+    installed_accuracy_deg: NonNegative = 0.01  # a surveyed static base's attitude, 1σ
+    rate_hz: Positive | None = None  # default: every plant step
+
+    @model_validator(mode="after")
+    def _hysteresis(self):
+        if self.resume_deg > self.mute_threshold_deg:  # it would mute and resume at once
+            raise ValueError(f"resume_deg ({self.resume_deg:g}) must be <= mute_threshold_deg "
+                             f"({self.mute_threshold_deg:g})")
+        return self
+
+
+SPEC = Spec(params=Fields(threshold=1, delay=1, resume=1, dwell=1, sigma_deg=1, known=1,
+                          installed_rpy=3, los=3, boresight=3, dh=DH_SIZE),
+            state=Fields(mute=MUTE_STATE),
+            inputs=(Input("angles", 3, "estimator:angle", optional=True),
+                    Input("attitude", 3, "sensors.{attitude}", optional=True,
+                          columns=("roll", "pitch", "yaw"))),
+            outputs=(Output(columns=COLUMNS, diagnostic=True), Output("tx", signal="transmit")))
+"""Parameters: the mute logic's thresholds [deg] and times [s]; ``sigma_deg`` the confidence
+bound on the declared accuracy; ``known`` 0 when the terminal has no estimate of its pointing
+(it stays muted); the installed attitude of a static base; the line of sight (world), the
+boresight (dish frame) and the DH table."""
+P, S, I = SPEC.P, SPEC.S, SPEC.I
+
+
+@nb.njit(STEP_SIGNATURE, cache=True)
+def mute_monitor_step(f, i, s, bus, k):
+    """The estimated (or, ideally, true) pointing error, its bound, the mute logic."""
+    e = math.inf
+    if f[P.known] == 1.0:
+        a = i[I.angles]
+        R, _, _, _ = chain_frames(f, P.dh, bus[a], bus[a + 1], bus[a + 2])
+        att = i[I.attitude]
+        if att >= 0:
+            r, p, y = bus[att], bus[att + 1], bus[att + 2]
+        else:
+            r, p, y = f[P.installed_rpy], f[P.installed_rpy + 1], f[P.installed_rpy + 2]
+        _, _, _, angle = boresight_error(R, r, p, y, f[P.boresight], f[P.boresight + 1],
+                                         f[P.boresight + 2], f[P.los], f[P.los + 1],
+                                         f[P.los + 2])
+        e = math.degrees(angle)
+    bound = e + f[P.sigma_deg]
+    tx = mute_step(s, S.mute, bus[B.TIME], bound, f[P.threshold], f[P.delay], f[P.resume],
+                   f[P.dwell], TIME_TOL_S)
+    o = i[I.out]
+    bus[o], bus[o + 1], bus[o + 2] = e, bound, tx
+    bus[i[I.tx]] = tx
+
+
+def declared_attitude_accuracy(sensor_cfg) -> tuple[float, float]:
+    """(roll/pitch, heading) 1σ [deg] an attitude sensor declares: its ``accuracy_deg``, else
+    the root sum square of its noise and drift."""
+    given = getattr(sensor_cfg, "accuracy_deg", None)
+    if given is not None:
+        return float(given[0]), float(given[1])
+    return (math.hypot(sensor_cfg.noise_deg, sensor_cfg.drift_deg),
+            math.hypot(sensor_cfg.heading_noise_deg, sensor_cfg.heading_drift_deg))
+
+
+def _joint_accuracy(cfg: MuteConfig, ctx, angles: str | None) -> float:
+    if cfg.joint_accuracy_deg is not None:
+        return cfg.joint_accuracy_deg
+    sensors = ctx.scenario.config.sensors or {}
+    counts = [min(s.counts_per_rev) for s in sensors.values() if s.type == "encoder"]
+    return 360.0 / min(counts) / math.sqrt(12.0) if counts else 0.0
+
+
+@MONITORS.register("mute", MuteConfig, SPEC, mute_monitor_step,
+                   "transmit mute on the terminal's own pointing-error estimate")
+def build_mute(cfg: MuteConfig, ctx) -> Model:
+    from workbench.models.antenna import line_of_sight
+
+    config = ctx.scenario.config
+    los = line_of_sight(config)
+    params = {"threshold": cfg.mute_threshold_deg, "delay": cfg.mute_delay_s,
+              "resume": cfg.resume_deg, "dwell": cfg.resume_dwell_s, "los": los,
+              "boresight": ctx.plant.boresight, "dh": ctx.plant.dh_array}
+    state = {"mute": [0.0, 0.0, 0.0, math.nan]}  # comes up muted
+    every = ctx.every(cfg.rate_hz)
+    if cfg.error_source == "truth":
+        return Model(params={**params, "known": 1.0, "sigma_deg": 0.0}, state=state, every=every,
+                     sources={"angles": "q", "attitude": "vehicle_rpy"},
+                     ideal='compliance.error_source = "truth": mutes on the true pointing error')
+    attitude = cfg.attitude or (getattr(config.tracking, "attitude", None)
+                                if config.tracking is not None else None)
+    angles = None
+    if ctx.has("estimator:angle"):
+        angles = "estimator:angle"
+    else:
+        encoders = [n for n, s in (config.sensors or {}).items() if s.type == "encoder"]
+        angles = f"sensors.{encoders[0]}" if encoders else None
+    sources = {"angles": angles}
+    if attitude == "installed":
+        if config.vehicle.profile != "static":
+            raise WorkbenchError("compliance.attitude: 'installed' needs a static vehicle profile")
+        from workbench.models import vehicle as veh
+
+        params["installed_rpy"] = veh.build(config.vehicle, ctx.rng("vehicle")).sample(
+            np.zeros(1)).rpy[0]
+        sources["attitude"] = None
+        tilt = heading = cfg.installed_accuracy_deg
+    elif attitude is not None:
+        sensor = ctx.sensor_config(attitude)
+        if sensor is None:
+            raise WorkbenchError(f"compliance.attitude: no sensor named {attitude!r} in this "
+                                 f"scenario (add [sensors.{attitude}])")
+        if sensor.type != "ahrs":
+            raise WorkbenchError(f"compliance.attitude: sensor {attitude!r} is a {sensor.type!r}, "
+                                 f"not an attitude source (ahrs)")
+        sources["attitude"] = f"sensors.{attitude}"
+        tilt, heading = declared_attitude_accuracy(sensor)
+    else:
+        sources["attitude"] = None
+        tilt = heading = math.inf
+    known = angles is not None and attitude is not None
+    el = math.asin(max(-1.0, min(1.0, float(los[2]))))
+    sigma = math.sqrt(tilt ** 2 + (heading * math.cos(el)) ** 2
+                      + _joint_accuracy(cfg, ctx, angles) ** 2) if known else 0.0
+    return Model(params={**params, "known": float(known), "sigma_deg": cfg.confidence * sigma},
+                 state=state, every=every, sources=sources if known else
+                 {"angles": None, "attitude": None})
