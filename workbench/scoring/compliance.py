@@ -1,10 +1,10 @@
 """47 CFR 25.222 transmit-mute logic of an ESV terminal, and the check of a transmit trace.
 
-The rule (25.222(a)(1)(ii)) asks three things of an earth station on a vessel:
+The rule asks three things of an earth station on a vessel (ESV):
 
-(a) while transmitting, the pointing error stays ≤ 0.2°;
-(b) whenever the error exceeds 0.5°, transmission ceases within 100 ms;
-(c) transmission resumes only once the error is back ≤ 0.2°.
+(a) while transmitting, the pointing error stays ≤ 0.2° (25.222(a)(1)(ii)(A));
+(b) whenever the error exceeds 0.5°, transmission ceases within 100 ms (25.222(a)(1)(iii)(A));
+(c) transmission resumes only once the error is back ≤ 0.2° (the same clause).
 
 Two halves, kept apart on purpose:
 
@@ -269,7 +269,7 @@ class ComplianceReport:
 
 def check(t, error_deg, tx, *, limit_deg=LIMIT_DEG, mute_deg=MUTE_DEG,
           mute_within_s=MUTE_WITHIN_S) -> ComplianceReport:
-    """Check a transmit trace against 47 CFR 25.222(a)(1)(ii).
+    """Check a transmit trace against 47 CFR 25.222(a)(1)(ii)(A) and (a)(1)(iii)(A).
 
     Parameters
     ----------
