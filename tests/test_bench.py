@@ -2,6 +2,7 @@
 
 import json
 
+import numpy as np
 import pytest
 
 from workbench.bench import harness as bench
@@ -72,6 +73,7 @@ def test_every_entry_registers_in_the_report_order_from_its_area_module():
         ("siso_vs_multibody", "plant"), ("batch_axis_steps_per_s", "plant"),
         ("first_call", "plant"), ("logging_realtime_factor", "logging"),
         ("estimators", "estimators"), ("closed_loop_realtime_factor", "loop"),
+        ("closed_loop_cost", "loop"),
         ("memory_1h_logged", "memory"), ("sweep", "sweep")]
 
 
@@ -81,3 +83,43 @@ def test_compare_with_a_file_that_is_not_a_report_is_a_one_line_error(tmp_path, 
     assert main(["bench", "--only", "first_call", "--compare", str(bad)]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and err[0].startswith("error:") and "bad.json" in err[0]
+
+
+def test_the_phase_timings_account_for_the_whole_run_and_change_nothing():
+    """The cost breakdown's phases: together they are the run's wall time (measured outside),
+    the loop is one of them, and timing a run leaves its results bit for bit unchanged."""
+    import time
+
+    from workbench.scenario import load_scenario, shipped
+    from workbench.sim import simulate
+    from workbench.sim.run import _run_batch
+
+    sc = load_scenario(shipped("ship_tracking"), ["duration_s=4"])
+    plain = simulate(sc, None, keep=False).kpis
+    timings: dict = {}
+    t0 = time.perf_counter()
+    timed = _run_batch([sc], [None], keep=False, timings=timings)[0].kpis
+    wall = time.perf_counter() - t0
+    assert timed == plain
+    assert set(timings) == {"build", "vehicle", "prepare", "loop", "record", "kpis"}
+    assert all(v >= 0 for v in timings.values())
+    assert abs(sum(timings.values()) - wall) <= 0.05 * wall
+
+
+def test_stage_costs_name_every_stage_of_the_run():
+    from workbench.bench.loop import stage_costs
+    from workbench.scenario import load_scenario, shipped
+    from workbench.sim.build import build_stages
+
+    sc = load_scenario(shipped("ship_tracking"), ["duration_s=12"])
+    costs = stage_costs(sc, repeats=1)
+    assert list(costs) == [st.name for st in build_stages(sc)[3]]
+    assert all(np.isfinite(v) and v >= 0 for v in costs.values())
+
+
+def test_bench_list_names_every_entry_without_running_any(capsys):
+    assert main(["bench", "--list"]) == 0
+    out = capsys.readouterr().out
+    for name in bench.entries():
+        assert name in out
+    assert "closed_loop_cost" in out and "benchmark" not in out  # no report table

@@ -166,7 +166,7 @@ def machine_info() -> dict:
 # --------------------------------------------------------------------------------------------
 # Machine normalisation: a fixed workload timed in the same run.
 
-LOWER_IS_BETTER = {"s"}
+LOWER_IS_BETTER = {"s", "ms", "ns/step"}
 """Units of figures where smaller is faster; every other speed unit is a rate or a speed-up."""
 NOT_SPEED = {"MB/min", "MB", "MiB"}
 """Units that are not speeds (sizes): reported, never normalised or compared."""
@@ -225,8 +225,9 @@ def normalise(result: Result, calibration: dict) -> None:
     result.normalised = result.value / c if result.unit in LOWER_IS_BETTER else result.value * c
 
 
-def run(only=None, quick=False) -> dict:
-    """Run the selected entries (all by default) and return the JSON-ready report."""
+def run(only=None, quick=False, progress=None) -> dict:
+    """Run the selected entries (all by default) and return the JSON-ready report;
+    ``progress(name, help)`` is told of each entry before it runs."""
     known = entries()
     names = list(known) if not only else list(only)
     unknown = [n for n in names if n not in known]
@@ -237,6 +238,8 @@ def run(only=None, quick=False) -> dict:
     before = calibrate()
     results = []
     for name in names:
+        if progress is not None:
+            progress(name, known[name].help)
         results.extend(known[name].fn(ctx))
     after = calibrate()
     # The faster of the two measurements of each workload: the least disturbed one.
@@ -333,11 +336,28 @@ def read_report(path) -> dict:
     return data
 
 
+def format_entries() -> str:
+    """The entries, one per line with what each measures (``workbench bench --list``)."""
+    known = entries()
+    width = max(map(len, known))
+    return "\n".join(f"{name:<{width}}  {e.help}" for name, e in known.items())
+
+
 def main(only=None, json_path=None, quick=False, compare_path=None,
-         max_regression_pct: float = 25.0) -> int:
-    """CLI body of ``workbench bench``; exit 1 when ``--compare`` finds a regression."""
+         max_regression_pct: float = 25.0, list_entries: bool = False) -> int:
+    """CLI body of ``workbench bench``; exit 1 when ``--compare`` finds a regression. Each entry
+    is announced on stderr before it runs (a full run takes minutes)."""
+    import sys
+
+    if list_entries:
+        print(format_entries())
+        return 0
     old = read_report(compare_path) if compare_path else None  # fail before the long run
-    report = run(only=only, quick=quick)
+
+    def progress(name, help):
+        print(f"bench: {name}: {help} ...", file=sys.stderr, flush=True)
+
+    report = run(only=only, quick=quick, progress=progress)
     print(format_table(report))
     if json_path:
         with open(json_path, "w") as fh:

@@ -89,27 +89,21 @@ def _column(stage, name: str) -> int:
 
 
 def _run_batch(scenarios, log_paths, *, keep: bool, overwrite: bool = False,
-               chunk_seconds: float | None = None) -> list:
+               chunk_seconds: float | None = None, timings: dict | None = None) -> list:
     """Run scenarios sharing one disturbance and noise realisation (:func:`simulate_many`), chunk by
     chunk side by side: the first run samples the vehicle and draws the sensor noise, the others
-    copy it."""
-    from workbench.models import vehicle as veh
-    from workbench.models.inputs import open_loop_torque, read_torque_table
+    copy it.
 
+    ``timings``: a dict that receives the wall seconds of each phase (``build``, ``vehicle``
+    — the exogenous rows —, ``prepare`` — the sensor noise —, ``loop`` — the compiled chunks —,
+    ``record`` — the Python work on each chunk's record —, ``kpis``), added to what it holds: the
+    cost breakdown of ``workbench bench``."""
     wall0 = time.perf_counter()
+    clock = _Clock(timings)
     chunk_seconds = build.CHUNK_SECONDS if chunk_seconds is None else chunk_seconds
-    lead = scenarios[0]
-    cfg = lead.config
-    plant_hz = cfg.rates.plant_hz
-    dt = 1.0 / plant_hz
-    steps = int(round(cfg.duration_s * plant_hz))
-    motion = veh.build(cfg.vehicle, rng_for(cfg.seed, "vehicle"), base_dir=lead.base_dir)
-    geometry = exogenous.Geometry(cfg, motion, rng_for(cfg.seed, "satellite"))
-    table = read_torque_table(Path(lead.base_dir) / cfg.input.file) \
-        if cfg.input.kind == "recorded" else None
-    def torque(t):
-        return open_loop_torque(cfg.input, t, cfg.duration_s, table)
-
+    motion, geometry, torque, dt = _run_context(scenarios[0])
+    cfg = scenarios[0].config
+    steps = int(round(cfg.duration_s * cfg.rates.plant_hz))
     runs: list[_Run] = []
     failure = None
     try:
@@ -117,20 +111,25 @@ def _run_batch(scenarios, log_paths, *, keep: bool, overwrite: bool = False,
             runs.append(_Run(sc, motion, geometry, log, keep=keep, overwrite=overwrite,
                              record=runs[0].rec if runs else None, chunk_seconds=chunk_seconds))
         chunk = runs[0].chunk
+        clock.lap("build")
         for k0 in range(0, steps, chunk):
             n = min(chunk, steps - k0)
             exo = exogenous.fill(motion, geometry, k0, n, dt, torque)
+            clock.lap("vehicle")
             for run in runs:  # the first run draws the noise (even once it has stopped)
                 run.prepare(k0, n, runs[0] if run is not runs[0] else None)
+            clock.lap("prepare")
             for run in runs:
                 if run.failure is None:
                     try:
-                        run.advance(k0, n, dt, exo)
+                        run.advance(k0, n, dt, exo, clock)
                     except Diverged as exc:
                         if len(runs) == 1:
                             raise
                         run.failure = exc  # a batch goes on without it
+                clock.lap("record")
         results = [run.failure or run.finish(time.perf_counter() - wall0) for run in runs]
+        clock.lap("kpis")
     except BaseException as exc:
         failure = exc
         raise
@@ -138,6 +137,44 @@ def _run_batch(scenarios, log_paths, *, keep: bool, overwrite: bool = False,
         for run in runs:
             run.close(failure or run.failure)
     return results
+
+
+def _run_context(scenario):
+    """What drives a run from outside the terminal: ``(motion, geometry, torque, dt)`` — the
+    vehicle motion, the line-of-sight geometry, the open-loop torque ``torque(t)`` and the plant
+    step."""
+    from workbench.models import vehicle as veh
+    from workbench.models.inputs import open_loop_torque, read_torque_table
+
+    cfg = scenario.config
+    motion = veh.build(cfg.vehicle, rng_for(cfg.seed, "vehicle"), base_dir=scenario.base_dir)
+    geometry = exogenous.Geometry(cfg, motion, rng_for(cfg.seed, "satellite"))
+    table = read_torque_table(Path(scenario.base_dir) / cfg.input.file) \
+        if cfg.input.kind == "recorded" else None
+
+    def torque(t):
+        return open_loop_torque(cfg.input, t, cfg.duration_s, table)
+
+    return motion, geometry, torque, 1.0 / cfg.rates.plant_hz
+
+
+class _Clock:
+    """Wall time per phase into ``timings`` (nothing when it is ``None``): :meth:`lap` books the
+    time since the previous lap, less what :meth:`add` booked meanwhile."""
+
+    def __init__(self, timings: dict | None):
+        self.timings, self.last, self.inner = timings, time.perf_counter(), 0.0
+
+    def lap(self, phase: str) -> None:
+        if self.timings is not None:
+            now = time.perf_counter()
+            self.add(phase, now - self.last - self.inner)
+            self.last, self.inner = now, 0.0
+
+    def add(self, phase: str, seconds: float) -> None:
+        if self.timings is not None:
+            self.timings[phase] = self.timings.get(phase, 0.0) + seconds
+            self.inner += seconds
 
 
 class _Run:
@@ -225,8 +262,10 @@ class _Run:
             other = others.get(st.name) if st.kind == "sensor" else None
             st.prepare(k0, n, other)
 
-    def advance(self, k0: int, n: int, dt: float, exo: np.ndarray) -> None:
-        """Run ``n`` plant steps from ``k0`` (after :meth:`prepare`)."""
+    def advance(self, k0: int, n: int, dt: float, exo: np.ndarray, clock: _Clock | None = None
+                ) -> None:
+        """Run ``n`` plant steps from ``k0`` (after :meth:`prepare`); ``clock`` times the
+        compiled chunk apart from the Python work around it."""
         from workbench.sim.dispatch import view_table
         from workbench.sim.loop import run_chunk
 
@@ -235,12 +274,15 @@ class _Run:
         status = self.status
         status[0] = -1
         # (mypy does not see the call signature of numba's compiled dispatcher)
+        t_loop = time.perf_counter()
         rows = run_chunk(k0, n, dt, plant.law, plant.params, self.x, plant.coupling,  # type: ignore[call-arg]
                          plant.dh_array, exo, self.steps, views, self.every, self.ring,
                          self.latency, self.bus, self.rec_every, self.rec, self.pointing,
                          self.rate_limit, status, *self.scored_arrays, self.est_sums,
                          self.rec_cols, plant.has_imbalance, plant.imbalance, plant.mount,
                          plant.has_drive, plant.drive, self.drive_state)
+        if clock is not None:
+            clock.add("loop", time.perf_counter() - t_loop)
         self.t_done = (k0 + n) * dt  # simulated so far (the log follows once this part is written)
         # A view of the reused record buffer: only what is kept past this chunk is copied.
         rows_ = self.rec[:rows].copy() if self.keep else self.rec[:rows]
