@@ -141,10 +141,15 @@ def test_dask_sweep_gives_the_local_table_and_the_direct_runs(cluster, tmp_path,
     for k, v in kpis.items():
         if isinstance(v, float):
             assert float(row[k]) == pytest.approx(v, rel=1e-12, abs=1e-15), k
-    # The ranking is by the mean over the two seeds of the sort KPI.
-    means = {p: sum(float(a[(p, s)]["pointing_error_p95_deg"]) for s in (2, 3)) / 2
-             for p in range(4)}
-    assert [e["point"] for e in local["best"]] == sorted(means, key=means.get)
+    # The ranking is by the mean of the sort KPI over the seeds that acquired; points none of
+    # whose seeds acquired (in 3 s the ship may not) come last, in point order, unranked.
+    acquired = {p: [s for s in (2, 3) if a[(p, s)]["acquisition_time_s"] != ""] for p in range(4)}
+    means = {p: sum(float(a[(p, s)]["pointing_error_p95_deg"]) for s in acquired[p])
+             / len(acquired[p]) for p in range(4) if acquired[p]}
+    assert [e["point"] for e in local["best"]] == sorted(means, key=means.get) + [
+        p for p in range(4) if not acquired[p]]
+    assert [e["never_acquired"] for e in local["best"]] == [
+        2 - len(acquired[e["point"]]) for e in local["best"]]
 
 
 @pytest.mark.slow

@@ -73,8 +73,8 @@ def matrix(scenario_path, estimators=(), controllers=(), *, seeds: int = 1, sets
     of ``workbench matrix --json`` (per combination the KPIs' mean, std and count over seeds)."""
     from workbench.studies import matrix as m
 
-    return m.summarise(m.run_matrix(m.scenarios(scenario_path, estimators, controllers, sets),
-                                    seeds))
+    combos = m.scenarios(scenario_path, estimators, controllers, sets)
+    return m.summarise(m.run_matrix(combos, seeds), m.closed_loop_keys(combos))
 
 
 def compare_estimators(scenario, estimators, *, seeds: int = 1, sets=()) -> dict:

@@ -15,12 +15,12 @@ the JUnit writer serve this command alone.
 from __future__ import annotations
 
 import json
-import math
 from dataclasses import dataclass
 from pathlib import Path
 
 from workbench.commands._options import options
 from workbench.errors import WorkbenchError
+from workbench.scoring import verdict as V
 
 
 def add_parser(subparsers):
@@ -44,8 +44,8 @@ def command(args) -> int:
     return main(args.scenarios, baseline=args.baseline, update_baseline=args.update_baseline,
                 junit=args.junit, sets=args.set or ())
 
-# KPIs where more is better; every other gated KPI is an error or a cost (less is better).
-HIGHER_IS_BETTER = ("time_within_0_2deg_fraction", "tx_fraction", "cfr25222_pass")
+# KPIs where more is better (every other gated KPI is an error or a cost): the verdict's
+HIGHER_IS_BETTER = V.HIGHER_IS_BETTER
 GATED = ("pointing_error_rms_deg", "pointing_error_p95_deg", "pointing_error_max_deg",
          "time_within_0_2deg_fraction", "acquisition_time_s", "tx_fraction",
          "cfr25222_violations")
@@ -72,21 +72,11 @@ class Check:
                 f"{limit:<16} {'ok' if self.passed else 'FAIL'}")
 
 
-def _ok(name: str, value, limit) -> bool:
-    if value is None or (isinstance(value, float) and math.isnan(value)):
-        return False
-    return value >= limit if name in HIGHER_IS_BETTER else value <= limit
-
-
 def requirement_checks(name: str, requirements, kpis: dict) -> list[Check]:
-    """The scenario's ``[requirements]`` (each given limit) against its KPIs."""
-    out = []
-    for key, limit in requirements.model_dump().items():
-        if limit is not None:
-            value = kpis.get(key)
-            out.append(Check(name, key, value, float(limit), "requirement",
-                             _ok(key, value, limit)))
-    return out
+    """The scenario's ``[requirements]`` (each given limit) against its KPIs: the verdict's
+    checks (:func:`workbench.scoring.verdict.requirement_checks`)."""
+    return [Check(name, r.key, r.value, r.limit, "requirement", r.passed)
+            for r in V.requirement_checks(requirements, kpis)]
 
 
 def baseline_checks(name: str, kpis: dict, baseline: dict) -> list[Check]:
@@ -105,7 +95,7 @@ def baseline_checks(name: str, kpis: dict, baseline: dict) -> list[Check]:
         t = float(tol.get(key, tol.get("default", DEFAULT_TOLERANCE)))
         margin = t * abs(base) + ABSOLUTE_FLOOR
         limit = base - margin if key in HIGHER_IS_BETTER else base + margin
-        out.append(Check(name, key, value, limit, "baseline", _ok(key, value, limit)))
+        out.append(Check(name, key, value, limit, "baseline", V.passes(key, value, limit)))
     return out
 
 

@@ -2,7 +2,9 @@
 
 The run itself is :func:`workbench.sim.simulate`; this module resolves the scenario from the file
 and the overrides, chooses the log path (``logs/<scenario>-<UTC time>.mcap`` unless ``--out`` or
-``--no-log``) and prints the KPI table or JSON.
+``--no-log``) and prints the KPI table or JSON, then the verdict (:mod:`workbench.scoring.verdict`):
+acquisition, each requirement, 47 CFR 25.222 and warnings; ``--strict`` makes a failed verdict
+exit status 1.
 """
 
 from __future__ import annotations
@@ -25,7 +27,14 @@ def add_parser(subparsers):
     p.add_argument("--out", metavar="FILE", help="log file to write (default under logs/)")
     p.add_argument("--force", action="store_true", help="overwrite an existing --out file")
     p.add_argument("--no-log", action="store_true", help="do not write a log")
-    p.add_argument("--json", action="store_true", help="print the KPIs (and log path) as JSON")
+    p.add_argument("--json", action="store_true",
+                   help="print every KPI, the verdict and the log path as JSON")
+    p.add_argument("--all", action="store_true",
+                   help="print every KPI (default: the headline ones and those the "
+                   "requirements name)")
+    p.add_argument("--strict", action="store_true",
+                   help="exit status 1 when the verdict fails (requirements, 47 CFR 25.222, "
+                   "acquisition)")
     p.add_argument("--print-config", action="store_true",
                    help="print the fully resolved scenario and exit")
     p.set_defaults(func=command)
@@ -39,6 +48,7 @@ def command(args) -> int:
     from pathlib import Path
 
     from workbench.io.tables import format_kpis
+    from workbench.scoring.verdict import headline, verdict
     from workbench.sim import simulate
 
     scenario = scenario_from_args(args)
@@ -52,7 +62,9 @@ def command(args) -> int:
         log.parent.mkdir(parents=True, exist_ok=True)
     result = simulate(scenario, log, keep=False, overwrite=args.force)
     kpis = dict(result.kpis)
+    judged = verdict(scenario.config, kpis)
     if args.json:
+        kpis["verdict"] = judged.to_json()
         kpis["log"] = result.log
         print(json.dumps(kpis, indent=2))
     else:
@@ -60,7 +72,11 @@ def command(args) -> int:
         print(f"{scenario.name}: {cfg.duration_s:g} s at {cfg.rates.plant_hz:g} Hz, seed "
               f"{cfg.seed}, {result.wall_seconds:.2f} s wall "
               f"({cfg.duration_s / result.wall_seconds:.0f}x real time)")
-        print(format_kpis(kpis))
+        shown = kpis if args.all else headline(kpis, cfg)
+        print(format_kpis(shown))
+        if len(shown) < len(kpis):
+            print(f"({len(kpis) - len(shown)} more KPIs with --all or --json)")
+        print("\n".join(judged.lines()))
         if result.log:
             print(f"log: {result.log}\nview it: {self_command()} view {result.log}")
-    return 0
+    return 1 if args.strict and not judged.passed else 0

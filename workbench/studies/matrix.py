@@ -289,24 +289,41 @@ def _number(v):
     return None
 
 
-def summarise(results: dict) -> list[dict]:
+def closed_loop_keys(combos) -> set:
+    """The keys (:func:`run_matrix`) of the combinations that point: those with a tracker and a
+    controller — the runs that can acquire (:func:`summarise`)."""
+    return {_key(c) for c in combos
+            if c[-1].config.tracking is not None and c[-1].config.controller is not None}
+
+
+def summarise(results: dict, closed_loop=frozenset()) -> list[dict]:
     """Mean and std over seeds of every numeric KPI, per combination.
 
     Each entry: ``variant`` (``None`` without variants), ``estimator``, ``controller``, ``kpis``
     (``{key: {mean, std, n}}``, ``n`` the seeds that had a value; booleans count as 0/1, so a pass
-    flag's mean is the pass rate) and ``runs`` (the raw KPIs per seed). ``results`` keyed by
-    ``(variant, estimator, controller)`` or ``(estimator, controller)``.
+    flag's mean is the pass rate), ``runs`` (the raw KPIs per seed) and ``never_acquired`` (the
+    seeds that never acquired: left out of the tracking-phase KPIs, which for them would cover the
+    whole run). ``results`` keyed by
+    ``(variant, estimator, controller)`` or ``(estimator, controller)``; ``closed_loop``: the
+    keys of the combinations that point (:func:`closed_loop_keys`), whose seeds can fail to
+    acquire.
     """
+    from workbench.scoring.verdict import TRACKING_KPIS, never_acquired
+
     out = []
     for key, runs in results.items():
         v, e, c = key if len(key) == 3 else (None, *key)
         keys = list(dict.fromkeys(k for r in runs for k in r))
+        full = key if len(key) == 3 else (None, *key)
+        lost = [full in closed_loop and never_acquired(r) for r in runs]
         kpis = {}
         for k in keys:
-            vals = [x for x in (_number(r.get(k)) for r in runs) if x is not None]
+            vals = [x for x, gone in zip((_number(r.get(k)) for r in runs), lost, strict=True)
+                    if x is not None and not (gone and k in TRACKING_KPIS)]
             kpis[k] = {"mean": float(np.mean(vals)) if vals else None,
                        "std": float(np.std(vals)) if vals else None, "n": len(vals)}
-        out.append({"variant": v, "estimator": e, "controller": c, "kpis": kpis, "runs": runs})
+        out.append({"variant": v, "estimator": e, "controller": c, "kpis": kpis, "runs": runs,
+                    "never_acquired": sum(lost)})
     return out
 
 
@@ -349,6 +366,9 @@ def format_table(summary: list[dict], seeds: int) -> str:
     if any(s.get("variant") is not None for s in summary):
         head.insert(0, ["variant"] + [str(s.get("variant")) for s in summary])
     rows = [[k] + [cell(s, k) for s in summary] for k in keys]
+    if any(s.get("never_acquired") for s in summary):
+        rows.append(["never acquired (seeds, left out of the tracking KPIs)"]
+                    + [str(s.get("never_acquired", 0)) for s in summary])
     return table(head + rows, rule_after=len(head)) + (
         f"\n(mean{' ± std' if seeds > 1 else ''} over {seeds} seed{'s' if seeds > 1 else ''};"
         " the same vehicle motion and sensor noise for every combination)")
@@ -436,7 +456,7 @@ def main(scenario_path, estimators, controllers, seeds=1, sets=(), plot=None,
     combos = scenarios(scenario_path, estimators, controllers, sets, named)
     name = combos[0][-1].name
     progress = (lambda m: print(m, file=sys.stderr, flush=True)) if sys.stderr.isatty() else None
-    summary = summarise(run_matrix(combos, seeds, progress))
+    summary = summarise(run_matrix(combos, seeds, progress), closed_loop_keys(combos))
     first = combos[0][-1].config.seed
     what = "variant × estimator × controller" if named else "estimator × controller"
     path = bar_chart(summary, Path(plot) if plot else Path("logs") / f"matrix-{name}.png",

@@ -131,7 +131,7 @@ def overrides_of(keys, values) -> list[str]:
 
 
 def validate_points(scenario_path, sets, keys, points):
-    """Validate the scenario with ``sets`` and every point; returns the base seed.
+    """Validate the scenario with ``sets`` and every point; returns the base configuration.
 
     Raises a one-line :class:`WorkbenchError` naming the point's overrides and the key at fault.
     """
@@ -146,4 +146,4 @@ def validate_points(scenario_path, sets, keys, points):
             validate(apply_overrides(base, ov), str(path))
         except WorkbenchError as exc:
             raise WorkbenchError(f"point {' '.join(ov)}: {exc}") from None
-    return config.seed
+    return config

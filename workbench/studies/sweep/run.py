@@ -46,6 +46,7 @@ class SweepResult:
     executor: str = ""
     interrupted: str | None = None
     new_failures: list = field(default_factory=list)
+    closed_loop: bool = False  # a [tracking] scenario: its seeds that never acquired are marked
 
     @property
     def runs_per_s(self) -> float:
@@ -70,7 +71,8 @@ def run_sweep(scenario_path, *, grids=(), randoms=(), samples=None, sample_seed=
     sets = list(sets or ())
     path = Path(scenario_path).resolve()
     keys, points = make_points(grids, randoms, samples, sample_seed)
-    base_seed = validate_points(scenario_path, sets, keys, points)
+    base = validate_points(scenario_path, sets, keys, points)
+    base_seed = base.seed
     spec = manifest(scenario_path, sets, grids, randoms, samples, sample_seed, seeds)
     results_path = prepare_out(Path(out), spec, resume, force)
     table = ResultsTable(results_path, keys)
@@ -78,7 +80,8 @@ def run_sweep(scenario_path, *, grids=(), randoms=(), samples=None, sample_seed=
         table.load()
     runs = make_runs(sets, keys, points, seeds, base_seed)
     todo = [r for r in runs if (r.point, r.seed) not in table.done]
-    res = SweepResult(results_path, keys, table.done, skipped=len(runs) - len(todo))
+    res = SweepResult(results_path, keys, table.done, skipped=len(runs) - len(todo),
+                      closed_loop=base.tracking is not None)
     wall0 = time.perf_counter()
     checked = check_kpi is None
     with contextlib.ExitStack() as stack:

@@ -9,6 +9,7 @@ from __future__ import annotations
 import math
 from typing import TYPE_CHECKING, Any
 
+from workbench.scoring.verdict import never_acquired
 from workbench.studies.sweep.results import parse_number
 
 if TYPE_CHECKING:  # run imports this module
@@ -19,18 +20,32 @@ SUMMARY_KPIS = ("pointing_error_rms_deg", "pointing_error_p95_deg", "pointing_er
 
 
 def summarise(res: SweepResult, sort: str, maximize: bool = False, top: int = 10) -> list[dict]:
-    """Points ranked by the mean of ``sort`` over their successful seeds (best first)."""
+    """Points ranked by the mean of ``sort`` over their successful seeds (best first).
+
+    In a closed-loop sweep a seed that never acquired is left out of the means (its tracking
+    KPIs would cover the whole run) and counted in ``never_acquired``; a point none of whose
+    seeds acquired is not ranked: it comes after the ranked ones, its ``sort`` ``None``."""
     by_point: dict[int, list[dict]] = {}
     for (p, _), row in res.rows.items():
         by_point.setdefault(p, []).append(row)
-    ranked = []
+    ranked, lost = [], []
     for p, rows in by_point.items():
         ok = [r for r in rows if r.get("status") == "ok"]
-        vals = [v for v in (parse_number(r.get(sort)) for r in ok) if v is not None]
+        if res.closed_loop:  # seeds that never acquired: their tracking KPIs mean nothing
+            acquired = [r for r in ok if not never_acquired(r)]
+            if ok and not acquired:
+                lost.append({"point": p, "params": {k: rows[0].get(k) for k in res.params},
+                             "seeds": len(ok), "never_acquired": len(ok), sort: None})
+                continue
+        else:
+            acquired = ok
+        vals = [v for v in (parse_number(r.get(sort)) for r in acquired) if v is not None]
         if not vals:
             continue
         entry: dict[str, Any] = {"point": p, "params": {k: rows[0].get(k) for k in res.params},
-                 "seeds": len(ok), sort: sum(vals) / len(vals)}
+                 "seeds": len(acquired), sort: sum(vals) / len(vals),
+                 "never_acquired": len(ok) - len(acquired)}
+        ok = acquired
         if len(vals) > 1:
             mean = entry[sort]
             entry[f"{sort}_std"] = math.sqrt(sum((v - mean) ** 2 for v in vals) / len(vals))
@@ -40,7 +55,7 @@ def summarise(res: SweepResult, sort: str, maximize: bool = False, top: int = 10
                 entry[k] = sum(kv) / len(kv) if kv else None
         ranked.append(entry)
     ranked.sort(key=lambda e: e[sort], reverse=maximize)
-    return ranked[:top]
+    return (ranked + lost)[:top]
 
 
 def _fmt(v) -> str:
@@ -70,6 +85,10 @@ def format_summary(best: list[dict], params, sort: str) -> str:
         cell = _fmt(e[sort])
         if f"{sort}_std" in e:
             cell += f" ± {e[f'{sort}_std']:.2g}"
+        if e.get("never_acquired"):
+            n = e["never_acquired"]
+            cell = "never acquired" if e[sort] is None else \
+                f"{cell} ({n}/{n + e['seeds']} seeds never acquired)"
         rows.append([str(e["point"]), *(_fmt_param(str(e["params"][k])) for k in params), cell,
                      *(_fmt(e.get(k)) for k in kpis[1:])])
     from workbench.io.tables import table
