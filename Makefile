@@ -25,7 +25,7 @@ install: $(VENV)/.installed
 install-test: $(VENV)/.installed-test
 
 demo: install
-	$(BIN)/workbench run scenarios/ship_tracking.toml
+	$(BIN)/workbench run scenarios/ship_tracking.toml --plot logs/demo.png --force
 
 # The CI gate on control performance runs first (pytest's summary stays the last line).
 CHECKED := scenarios/paper_validation.toml scenarios/static_station.toml \

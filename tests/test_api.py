@@ -29,6 +29,10 @@ def test_simulate_gives_the_kpis_of_workbench_run(capsys):
     cli = _cli_json(capsys, "run", str(SHIP), "--set", "vehicle.roll_amp_deg=10", "--duration",
                     "3", "--seed", "4", "--no-log", "--json")
     cli.pop("log")
+    from workbench.scoring.verdict import verdict
+
+    cfg = wb.load(SHIP, ["vehicle.roll_amp_deg=10"], duration=3, seed=4).config
+    assert cli.pop("verdict") == verdict(cfg, r.kpis).to_json()
     assert r.kpis == cli
 
 

@@ -139,7 +139,7 @@ def test_matrix_json_and_table(tmp_path, capsys):
     assert [pointing(r) for r in combos[0]["runs"]] == [pointing(r) for r in combos[2]["runs"]]
     assert combos[0]["runs"] != combos[2]["runs"]  # … but the estimates differ
 
-    matrix.main(BENCH, ["kalman,complementary"], ["none"], seeds=2, sets=SHORT, plot=png)
+    matrix.main(BENCH, ["kalman,complementary"], ["none"], seeds=2, sets=SHORT, plot=png, force=True)
     text = capsys.readouterr().out
     header, controllers = text.splitlines()[:2]
     assert header.split()[1:] == ["kalman", "complementary"]
@@ -343,7 +343,7 @@ def test_compare_two_logs(two_logs, tmp_path, capsys):
     np.testing.assert_allclose(run["error_deg"], np.degrees(ra.pointing_error), rtol=1e-12)
     np.testing.assert_allclose(run["t"], ra.t, atol=1e-9)
 
-    compare.main([str(a), str(b)], plot=png)
+    compare.main([str(a), str(b)], plot=png, force=True)
     lines = capsys.readouterr().out.splitlines()
     assert lines[0].split() == ["log", "bench-none", "bench-test-dither"]
     row = next(line for line in lines if line.startswith("pointing_error_rms_deg "))

@@ -122,3 +122,17 @@ def test_a_matrix_leaves_seeds_that_never_acquired_out_of_the_tracking_kpis():
     assert entry["never_acquired"] == 0 and entry["kpis"]["pointing_error_rms_deg"]["n"] == 2
     combos = matrix.scenarios(SHIP, ["kalman"], ["cascade", "none"])
     assert matrix.closed_loop_keys(combos) == {(None, "kalman", "cascade")}
+
+
+def test_run_plot_writes_the_figure_and_never_overwrites_without_force(tmp_path, capsys):
+    png = tmp_path / "run.png"
+    assert main(["run", SHIP, "--duration", "6", "--no-log", "--plot", str(png)]) == 0
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert f"wrote {png}" in capsys.readouterr().out
+    png.write_bytes(b"keep me")
+    assert main(["run", SHIP, "--duration", "6", "--no-log", "--plot", str(png)]) == 2
+    err = capsys.readouterr().err
+    assert err == f"error: {png}: already exists (--force replaces it)\n"
+    assert png.read_bytes() == b"keep me"
+    assert main(["run", SHIP, "--duration", "6", "--no-log", "--plot", str(png), "--force"]) == 0
+    assert png.read_bytes()[:4] == b"\x89PNG"

@@ -29,8 +29,15 @@ def options(p, *, sets=False, plot=None, as_json=None):
                        "(repeatable); --set=-key.path removes a key or section")
     if plot:
         p.add_argument("--plot", metavar="FILE.png", help=plot)
+        force_option(p, "an existing plot file")
     if as_json:
         p.add_argument("--json", action="store_true", help=as_json)
+
+
+def force_option(p, what: str) -> None:
+    """``--force``: the one way to let a command overwrite a file
+    (:func:`workbench.io.outputs.refuse_overwrite`)."""
+    p.add_argument("--force", action="store_true", help=f"overwrite {what}")
 
 
 def executor_options(p):

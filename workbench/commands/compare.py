@@ -32,7 +32,7 @@ def add_parser(subparsers):
 
 def command(args) -> int:
     """Compare the logs (see :func:`main`)."""
-    return main(args.logs, plot=args.plot, as_json=args.json)
+    return main(args.logs, plot=args.plot, as_json=args.json, force=args.force)
 
 
 LIMITS_DEG = ((0.2, "0.2° (transmit limit)"), (0.5, "0.5° (must mute within 100 ms)"))
@@ -138,7 +138,7 @@ def overlay_plot(runs: list[dict], path) -> Path:
     return path
 
 
-def main(logs: list[str], plot=None, as_json=False) -> int:
+def main(logs: list[str], plot=None, as_json=False, force=False) -> int:
     """CLI body of ``workbench compare LOG1.mcap LOG2.mcap …``.
 
     Parameters
@@ -157,7 +157,10 @@ def main(logs: list[str], plot=None, as_json=False) -> int:
     if not logs:
         raise WorkbenchError("compare: give at least one log file")
     runs = [load(p) for p in logs]
-    path = Path(plot) if plot else Path("logs") / f"compare-{Path(logs[0]).stem}.png"
+    from workbench.io.outputs import default_output, refuse_overwrite
+
+    path = refuse_overwrite(plot, force) if plot else \
+        default_output(f"compare-{Path(logs[0]).stem}", ".png")
     overlay_plot(runs, path)
     if as_json:
         out = [{k: r[k] for k in ("path", "scenario", "seed", "status", "kpis")} for r in runs]

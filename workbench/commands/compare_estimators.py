@@ -41,4 +41,4 @@ def command(args) -> int:
     from workbench.studies.compare_estimators import main
 
     return main(args.scenario, args.estimator or [], seeds=args.seeds, sets=args.set or (),
-                plot_path=args.plot, as_json=args.json)
+                plot_path=args.plot, as_json=args.json, force=args.force)

@@ -46,7 +46,7 @@ def add_parser(subparsers):
 
 def command(args) -> int:
     """Print (and plot) the design report (see :func:`main`)."""
-    return main(args.scenario, axis=args.axis, plot=args.plot, sets=args.set or (),
+    return main(args.scenario, axis=args.axis, plot=args.plot, sets=args.set or (), force=args.force,
                 as_json=args.json)
 
 _AXIS_NAMES = {"az": 0, "azimuth": 0, "0": 0, "xl": 1, "cross_level": 1, "cross-level": 1,
@@ -269,7 +269,7 @@ def plot_report(result: dict, path) -> None:
     plt.close(fig)
 
 
-def main(scenario_path, axis=None, plot=None, sets=(), as_json=False) -> int:
+def main(scenario_path, axis=None, plot=None, sets=(), as_json=False, force=False) -> int:
     """Body of ``workbench design SCENARIO [--axis az] [--plot FILE.png] [--set …] [--json]``.
 
     Parameters
@@ -289,6 +289,10 @@ def main(scenario_path, axis=None, plot=None, sets=(), as_json=False) -> int:
     from workbench.scenario import load_scenario
 
     scenario = load_scenario(scenario_path, list(sets or ()))
+    if plot:
+        from workbench.io.outputs import refuse_overwrite
+
+        refuse_overwrite(plot, force)
     result = design_report(scenario, parse_axis(axis))
     if plot:
         plot_report(result, plot)

@@ -49,5 +49,5 @@ def command(args) -> int:
     from workbench.studies.matrix import main
 
     return main(args.scenario, args.estimator or [], args.controller or [], seeds=args.seeds,
-                sets=args.set or (), plot=args.plot, as_json=args.json,
+                sets=args.set or (), plot=args.plot, as_json=args.json, force=args.force,
                 variants=args.variant or ())

@@ -16,7 +16,7 @@ import json
 import tempfile
 from pathlib import Path
 
-from workbench.commands._options import options
+from workbench.commands._options import force_option, options
 from workbench.errors import WorkbenchError
 
 
@@ -29,6 +29,7 @@ def add_parser(subparsers):
                               "thing changed.")
     p.add_argument("log", help="MCAP log written by `workbench run`")
     p.add_argument("--out", metavar="FILE", help="keep the rerun's log here")
+    force_option(p, "an existing --out file")
     options(p, sets=True)
     p.set_defaults(func=command)
     return p
@@ -36,10 +37,10 @@ def add_parser(subparsers):
 
 def command(args) -> int:
     """Rerun the log's scenario (see :func:`main`)."""
-    return main(args.log, sets=args.set or (), out=args.out)
+    return main(args.log, sets=args.set or (), out=args.out, force=args.force)
 
 
-def main(log_path, sets=(), out=None) -> int:
+def main(log_path, sets=(), out=None, force=False) -> int:
     """CLI body of ``workbench reproduce``; exit 1 when an unchanged rerun differs."""
     import tomllib
 
@@ -63,7 +64,7 @@ def main(log_path, sets=(), out=None) -> int:
     logged_versions = json.loads(meta.get("run", {}).get("versions", "{}") or "{}")
     with tempfile.TemporaryDirectory(prefix="wb-reproduce-") as tmp:
         target = Path(out) if out else Path(tmp) / "rerun.mcap"
-        result = simulate(scenario, target, keep=False, overwrite=bool(out))
+        result = simulate(scenario, target, keep=False, overwrite=force)
         rerun = read_log(target)
     if sets:
         print(f"{log_path}: rerun with {', '.join(sets)} (same seed, same disturbances)")

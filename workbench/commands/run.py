@@ -9,9 +9,12 @@ exit status 1.
 
 from __future__ import annotations
 
-from datetime import UTC
-
-from workbench.commands._options import options, positive_float, scenario_from_args, self_command
+from workbench.commands._options import (
+    options,
+    positive_float,
+    scenario_from_args,
+    self_command,
+)
 
 
 def add_parser(subparsers):
@@ -25,8 +28,11 @@ def add_parser(subparsers):
     p.add_argument("--duration", type=positive_float, metavar="S", help="override duration_s")
     p.add_argument("--seed", type=int, metavar="N", help="override the seed")
     p.add_argument("--out", metavar="FILE", help="log file to write (default under logs/)")
-    p.add_argument("--force", action="store_true", help="overwrite an existing --out file")
+    p.add_argument("--force", action="store_true", help="overwrite an existing --out or --plot file")
     p.add_argument("--no-log", action="store_true", help="do not write a log")
+    p.add_argument("--plot", metavar="FILE.png",
+                   help="also write the run's figure: pointing error against the limits with "
+                   "the transmit state, joints, torques, estimate errors (no display needed)")
     p.add_argument("--json", action="store_true",
                    help="print every KPI, the verdict and the log path as JSON")
     p.add_argument("--all", action="store_true",
@@ -44,9 +50,8 @@ def add_parser(subparsers):
 def command(args) -> int:
     """Run the scenario (or print its resolved configuration) and print the KPIs."""
     import json
-    from datetime import datetime
-    from pathlib import Path
 
+    from workbench.io.outputs import default_output, refuse_overwrite
     from workbench.io.tables import format_kpis
     from workbench.scoring.verdict import headline, verdict
     from workbench.sim import simulate
@@ -57,10 +62,11 @@ def command(args) -> int:
         return 0
     log = None
     if not args.no_log:
-        stamp = datetime.now(UTC).strftime("%Y%m%dT%H%M%SZ")
-        log = Path(args.out) if args.out else Path("logs") / f"{scenario.name}-{stamp}.mcap"
+        log = refuse_overwrite(args.out, args.force) if args.out else \
+            default_output(scenario.name, ".mcap")
         log.parent.mkdir(parents=True, exist_ok=True)
-    result = simulate(scenario, log, keep=False, overwrite=args.force)
+    plot = refuse_overwrite(args.plot, args.force) if args.plot else None
+    result = simulate(scenario, log, keep=plot is not None, overwrite=args.force)
     kpis = dict(result.kpis)
     judged = verdict(scenario.config, kpis)
     if args.json:
@@ -79,4 +85,8 @@ def command(args) -> int:
         print("\n".join(judged.lines()))
         if result.log:
             print(f"log: {result.log}\nview it: {self_command()} view {result.log}")
+    if plot is not None:
+        result.plot(plot)
+        if not args.json:
+            print(f"wrote {plot}")
     return 1 if args.strict and not judged.passed else 0

@@ -6,6 +6,8 @@ recording instead of spawning a viewer window (headless machines, CI).
 
 from __future__ import annotations
 
+from workbench.commands._options import force_option
+
 
 def add_parser(subparsers):
     """Register ``view`` and its options."""
@@ -16,6 +18,7 @@ def add_parser(subparsers):
                               "instead of opening a window (headless machines, CI).")
     p.add_argument("logs", nargs="+", metavar="LOG", help="MCAP log file(s)")
     p.add_argument("--save", metavar="FILE.rrd", help="write the recording here, open no window")
+    force_option(p, "an existing --save file")
     p.set_defaults(func=command)
     return p
 
@@ -24,4 +27,8 @@ def command(args) -> int:
     """Show (or save) the recording of the logs."""
     from workbench.io.viewer import main
 
+    if args.save:
+        from workbench.io.outputs import refuse_overwrite
+
+        refuse_overwrite(args.save, args.force)
     return main(args.logs, save=args.save, spawn=args.save is None)

@@ -19,6 +19,10 @@ MUTE_DEG = 0.5
 def run_figure(result, path=None):
     """One figure, four panels sharing the time axis; saved to ``path`` (PNG) when given.
 
+    Panels: the pointing error against the 0.2° requirement and the 0.5° mute limit, with the
+    acquisition shaded and the terminal's transmit decision as a band; the joints against their
+    references; the torques; the estimate errors (or, without estimators, the vehicle attitude).
+
     The pointing panel is scaled to the tracking phase (the acquisition slew, often tens of
     degrees, is shaded and clipped), so the limits and a tracking error of a few hundredths of a
     degree stay readable."""
@@ -43,9 +47,14 @@ def run_figure(result, path=None):
     ax.axhline(MUTE_DEG, color="tab:red", lw=1, ls=":", label=f"{MUTE_DEG:g}° mute (25.222)")
     if acquired is not None:
         ax.axvspan(t[0], acquired, color="0.9", label="acquisition")
+    tx = getattr(result, "transmit", None)
+    if tx is not None and tx.size == t.size and np.any(tx):
+        # the terminal's own transmit decision: a band along the top while it transmits
+        ax.fill_between(t, 0.9 * top, top, where=tx.astype(bool), step="post",
+                        color="tab:purple", alpha=0.35, lw=0, label="transmitting")
     ax.set_ylim(0, top)
     ax.set_ylabel("pointing error [deg]")
-    ax.legend(loc="upper right", fontsize=8, ncol=4)
+    ax.legend(loc="upper right", fontsize=8, ncol=5, bbox_to_anchor=(1.0, 0.88))
     colors = ("tab:blue", "tab:orange", "tab:green")
     ax = axes[1]
     for a, name in enumerate(AXES):

@@ -279,7 +279,8 @@ def plot_attitude(traces: dict, path: Path, title: str) -> Path:
     return path
 
 
-def main(scenario_path, names, seeds=1, sets=(), plot_path=None, as_json=False) -> int:
+def main(scenario_path, names, seeds=1, sets=(), plot_path=None, as_json=False,
+         force=False) -> int:
     """CLI body of ``workbench compare-estimators``."""
     import json
 
@@ -288,7 +289,10 @@ def main(scenario_path, names, seeds=1, sets=(), plot_path=None, as_json=False) 
     if seeds < 1:
         raise WorkbenchError(f"--seeds: must be >= 1, got {seeds}")
     scenario = load_scenario(scenario_path, sets)
-    path = Path(plot_path) if plot_path else Path("logs") / f"compare-{scenario.name}.png"
+    from workbench.io.outputs import default_output, refuse_overwrite
+
+    path = refuse_overwrite(plot_path, force) if plot_path else \
+        default_output(f"compare-{scenario.name}", ".png")
     if attitude_estimators(scenario):
         per_seed_a, traces_a = compare_attitude(scenario, names, seeds)
         summary = summarise(per_seed_a)

@@ -428,7 +428,7 @@ def bar_chart(summary: list[dict], path, title: str = "") -> Path:
 
 
 def main(scenario_path, estimators, controllers, seeds=1, sets=(), plot=None,
-         as_json=False, variants=()) -> int:
+         as_json=False, variants=(), force=False) -> int:
     """CLI body of ``workbench matrix SCENARIO --estimator a,b --controller c,d --variant …``.
 
     Parameters
@@ -447,19 +447,24 @@ def main(scenario_path, estimators, controllers, seeds=1, sets=(), plot=None,
     variants : list of str
         ``NAME:KEY=VALUE;-KEY;…`` (:data:`VARIANT_SYNTAX`): named override sets, applied after
         ``sets``; the third axis of the matrix (outermost).
+    force : bool
+        Replace an existing plot (else a one-line error before any run).
     """
     import json
+
+    from workbench.io.outputs import default_output, refuse_overwrite
 
     if seeds < 1:
         raise WorkbenchError(f"--seeds: must be >= 1, got {seeds}")
     named = parse_variants(variants)
     combos = scenarios(scenario_path, estimators, controllers, sets, named)
     name = combos[0][-1].name
+    chart = refuse_overwrite(plot, force) if plot else default_output(f"matrix-{name}", ".png")
     progress = (lambda m: print(m, file=sys.stderr, flush=True)) if sys.stderr.isatty() else None
     summary = summarise(run_matrix(combos, seeds, progress), closed_loop_keys(combos))
     first = combos[0][-1].config.seed
     what = "variant × estimator × controller" if named else "estimator × controller"
-    path = bar_chart(summary, Path(plot) if plot else Path("logs") / f"matrix-{name}.png",
+    path = bar_chart(summary, chart,
                      f"{name}: {what}, {seeds} seed{'s' if seeds > 1 else ''} "
                      f"({first}{'–' + str(first + seeds - 1) if seeds > 1 else ''}), "
                      "same realisations")

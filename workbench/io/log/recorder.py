@@ -94,7 +94,7 @@ class Recorder:
         self.path = Path(path)
         self.part_path = self.path.with_name(self.path.name + ".part")
         if self.path.exists() and not overwrite:
-            raise WorkbenchError(f"{self.path}: already exists (pass overwrite=True to replace it)")
+            raise WorkbenchError(f"{self.path}: already exists (--force replaces it; overwrite=True in Python)")
         codecs = {"zstd": MCAPCompression.Zstd, "lz4": MCAPCompression.Lz4, None: None}
         if compression not in codecs:
             raise ParameterError(f"compression: expected 'zstd', 'lz4' or None, got {compression!r}")
