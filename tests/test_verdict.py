@@ -7,6 +7,7 @@ from pathlib import Path
 import pytest
 
 from workbench.commands.main import main
+from workbench.io.tables import format_verdict
 from workbench.scenario import load_scenario, shipped
 from workbench.scoring.verdict import headline, never_acquired, verdict
 from workbench.studies import matrix
@@ -41,7 +42,7 @@ def test_a_run_within_every_requirement_passes():
 def test_each_failure_fails_the_verdict_and_is_named(change, why):
     v = verdict(_cfg(), {**GOOD, **change})
     assert not v.passed
-    failed = [line for line in v.lines()[1:] if line.endswith("FAIL")]
+    failed = [line for line in format_verdict(v)[1:] if line.endswith("FAIL")]
     assert len(failed) == 1 and why in failed[0]
 
 
@@ -49,7 +50,7 @@ def test_saturation_warns_without_failing_and_silence_is_said():
     v = verdict(_cfg(), {**GOOD, "saturation_azimuth_fraction": 0.5, "tx_fraction": 0.0})
     assert v.passed
     assert v.warnings == ["azimuth at its torque limit 50 % of the run"]
-    assert any("never transmitted" in line for line in v.lines())
+    assert any("never transmitted" in line for line in format_verdict(v))
 
 
 def test_an_open_loop_is_judged_on_its_requirements_only():

@@ -52,7 +52,7 @@ def command(args) -> int:
     import json
 
     from workbench.io.outputs import default_output, refuse_overwrite
-    from workbench.io.tables import format_kpis
+    from workbench.io.tables import format_kpis, format_verdict
     from workbench.scoring.verdict import headline, verdict
     from workbench.sim import simulate
 
@@ -82,7 +82,7 @@ def command(args) -> int:
         print(format_kpis(shown))
         if len(shown) < len(kpis):
             print(f"({len(kpis) - len(shown)} more KPIs with --all or --json)")
-        print("\n".join(judged.lines()))
+        print("\n".join(format_verdict(judged)))
         if result.log:
             print(f"log: {result.log}\nview it: {self_command()} view {result.log}")
     if plot is not None:

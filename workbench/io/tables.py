@@ -45,3 +45,33 @@ def format_kpis(kpis: dict, indent: str = "") -> str:
     """A two-column table of KPIs."""
     return table([(key, kpi_text(value)) for key, value in kpis.items()], align="<<",
                  indent=indent)
+
+
+def format_verdict(v) -> list[str]:
+    """A :class:`~workbench.scoring.verdict.Verdict` as the command line prints it: the
+    ``verdict: PASS|FAIL`` line, then one line per finding and the warnings."""
+    rows = []
+    if not v.closed_loop:
+        rows.append(["open loop", "no [tracking]: judged on its requirements only"])
+    else:
+        rows.append(["acquisition", f"confirmed at t = {v.acquisition_s:g} s"
+                     if v.acquired else "never confirmed: the tracking KPIs cover the whole "
+                     "run (not meaningful)", "ok" if v.acquired else "FAIL"])
+    required = False
+    for r in v.requirements:
+        if r.key == "cfr25222_pass":  # the 47 CFR 25.222 line below says it
+            required = True
+            continue
+        value = "-" if r.value is None else kpi_text(r.value)
+        rows.append([r.key, f"{value} {r.op} {kpi_text(r.limit)}",
+                     "ok" if r.passed else "FAIL"])
+    if v.cfr25222_pass is not None and (v.closed_loop or required):
+        note = (" (required)" if required else "") + (
+            "" if v.transmitted else " (it never transmitted)")
+        rows.append(["47 CFR 25.222", ("holds" if v.cfr25222_pass else "violated") + note,
+                     "ok" if v.cfr25222_pass else "FAIL"])
+    out = [f"verdict: {'PASS' if v.passed else 'FAIL'}"]
+    if rows:
+        out += table(rows, align="<<<", indent="  ").splitlines()
+    out += [f"  warning: {w}" for w in v.warnings]
+    return out

@@ -93,36 +93,6 @@ class Verdict:
                 "cfr25222_pass": self.cfr25222_pass, "transmitted": self.transmitted,
                 "warnings": list(self.warnings)}
 
-    def lines(self) -> list[str]:
-        """The verdict as the command line prints it."""
-        from workbench.io.tables import kpi_text, table
-
-        rows = []
-        if not self.closed_loop:
-            rows.append(["open loop", "no [tracking]: judged on its requirements only"])
-        else:
-            rows.append(["acquisition", f"confirmed at t = {self.acquisition_s:g} s"
-                         if self.acquired else "never confirmed: the tracking KPIs cover the whole "
-                         "run (not meaningful)", "ok" if self.acquired else "FAIL"])
-        required = False
-        for r in self.requirements:
-            if r.key == "cfr25222_pass":  # the 47 CFR 25.222 line below says it
-                required = True
-                continue
-            value = "-" if r.value is None else kpi_text(r.value)
-            rows.append([r.key, f"{value} {r.op} {kpi_text(r.limit)}",
-                         "ok" if r.passed else "FAIL"])
-        if self.cfr25222_pass is not None and (self.closed_loop or required):
-            note = (" (required)" if required else "") + (
-                "" if self.transmitted else " (it never transmitted)")
-            rows.append(["47 CFR 25.222", ("holds" if self.cfr25222_pass else "violated") + note,
-                         "ok" if self.cfr25222_pass else "FAIL"])
-        out = [f"verdict: {'PASS' if self.passed else 'FAIL'}"]
-        if rows:
-            out += table(rows, align="<<<", indent="  ").splitlines()
-        out += [f"  warning: {w}" for w in self.warnings]
-        return out
-
 
 def passes(key: str, value, limit) -> bool:
     """``value`` within ``limit`` for the KPI ``key`` (a missing or NaN value does not)."""
