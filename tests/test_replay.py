@@ -5,6 +5,7 @@ import json
 from pathlib import Path
 
 import numpy as np
+import pandas as pd
 import pytest
 from ros2_imu import IMU_MSGDEF
 
@@ -154,3 +155,65 @@ def test_compare_estimators_feeds_every_estimator_the_same_samples(tmp_path, cap
     assert set(est) == {"kalman", "complementary"} and out["seeds"] == 2 and png.exists()
     assert est["kalman"]["samples"]["mean"] == 2000
     assert est["kalman"]["angle_rmse_azimuth_deg"]["std"] > 0  # seeds differ
+
+
+def _turning_imu(path, rate=200.0, n=2000, w=0.2, reference=True):
+    """A level sensor turning about the vertical at ``w`` rad/s: yaw = w·t, roll = pitch = 0."""
+    t = np.arange(n) / rate
+    cols = {"t": t, "gx": 0 * t, "gy": 0 * t, "gz": w + 0 * t, "ax": 0 * t, "ay": 0 * t,
+            "az": 9.81 + 0 * t}
+    if reference:
+        cols.update(qw=np.cos(w * t / 2), qx=0 * t, qy=0 * t, qz=np.sin(w * t / 2))
+    pd.DataFrame(cols).to_csv(path, index=False)
+    return t, w
+
+
+def test_replay_exports_and_plots_the_estimated_attitude(tmp_path, capsys):
+    from workbench.models.angles import wrap_angle
+
+    rec = tmp_path / "turn.csv"
+    t, w = _turning_imu(rec)
+    out, png = tmp_path / "att.csv", tmp_path / "att.png"
+    assert main(["replay", str(rec), "--estimator", "mahony", "--estimator", "tilt-complementary",
+                 "--export", str(out), "--plot", str(png)]) == 0
+    assert f"wrote {out}" in capsys.readouterr().out
+    df = pd.read_csv(out)
+    np.testing.assert_allclose(df["t"], t)
+    yaw = np.degrees(wrap_angle(w * t))  # the closed form
+    np.testing.assert_allclose(df["reference_yaw_deg"], yaw, atol=1e-6)
+    np.testing.assert_allclose(df["reference_roll_deg"], 0, atol=1e-6)
+    for name in ("mahony", "tilt-complementary"):  # the yaw integrated, level all along
+        dyaw = np.degrees(wrap_angle(np.radians(df[f"{name}_yaw_deg"] - yaw)))
+        assert np.max(np.abs(dyaw)) < 0.5, name
+        assert np.max(np.abs(df[f"{name}_roll_deg"])) < 0.1
+        q = df[[f"{name}_q{c}" for c in "wxyz"]].to_numpy()
+        np.testing.assert_allclose(np.linalg.norm(q, axis=1), 1.0, atol=1e-9)
+    assert png.read_bytes()[:4] == b"\x89PNG"
+    # without a reference there is nothing to score, but the estimates are still shown
+    bare = tmp_path / "bare.csv"
+    _turning_imu(bare, reference=False)
+    out2 = tmp_path / "bare.parquet"
+    assert main(["replay", str(bare), "--estimator", "mahony", "--export", str(out2)]) == 0
+    assert "no reference orientation" in capsys.readouterr().out
+    assert list(pd.read_parquet(out2).columns) == ["t", "mahony_qw", "mahony_qx", "mahony_qy",
+                                                   "mahony_qz", "mahony_roll_deg",
+                                                   "mahony_pitch_deg", "mahony_yaw_deg"]
+    assert main(["replay", str(bare), "--estimator", "mahony", "--export", str(out2)]) == 2
+    assert main(["replay", str(bare), "--estimator", "mahony", "--export",
+                 str(tmp_path / "x.txt")]) == 2
+    assert "write .csv, .csv.gz, .parquet" in capsys.readouterr().err
+
+
+def test_run_exports_every_signal(tmp_path, capsys):
+    from workbench.scenario import load_scenario, shipped
+    from workbench.sim import simulate
+
+    out = tmp_path / "run.parquet"
+    assert main(["run", str(shipped("ship_tracking")), "--duration", "2", "--no-log",
+                 "--export", str(out)]) == 0
+    df = pd.read_parquet(out)
+    ref = simulate(load_scenario(shipped("ship_tracking"), ["duration_s=2"]), None)
+    assert len(df) == ref.t.size == 2000  # 1 kHz, the state at each step's start
+    np.testing.assert_array_equal(df["q.azimuth"], ref.q[:, 0])
+    np.testing.assert_array_equal(df["transmit"], ref.transmit)
+    assert np.all(np.diff(df["t"]) == pytest.approx(1e-3))

@@ -6,6 +6,8 @@ scoring them is :mod:`workbench.studies.replay`, which also prints the figures.
 
 from __future__ import annotations
 
+from workbench.commands._options import force_option
+
 
 def add_parser(subparsers):
     """Register ``replay`` and its options."""
@@ -22,6 +24,12 @@ def add_parser(subparsers):
     p.add_argument("--set", action="append", metavar="PARAM=VALUE",
                    help="override an estimator parameter (repeatable)")
     p.add_argument("--json", action="store_true", help="print the figures as JSON")
+    p.add_argument("--export", metavar="FILE",
+                   help="write the estimated attitudes (quaternions and roll/pitch/yaw, and the "
+                   "reference when there is one) to FILE: .csv, .csv.gz or .parquet")
+    p.add_argument("--plot", metavar="FILE.png",
+                   help="draw the estimated roll, pitch and yaw (and the reference)")
+    force_option(p, "an existing --export or --plot file")
     p.add_argument("--recover", action="store_true",
                    help="on a damaged log or CSV, replay the samples before the damage (and say "
                    "how many were recovered and where the damage starts)")
@@ -34,4 +42,4 @@ def command(args) -> int:
     from workbench.studies.replay import main
 
     return main(args.log, args.estimator, fmt=args.format, as_json=args.json, sets=args.set,
-                recover=args.recover)
+                recover=args.recover, export=args.export, plot=args.plot, force=args.force)

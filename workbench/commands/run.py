@@ -28,8 +28,12 @@ def add_parser(subparsers):
     p.add_argument("--duration", type=positive_float, metavar="S", help="override duration_s")
     p.add_argument("--seed", type=int, metavar="N", help="override the seed")
     p.add_argument("--out", metavar="FILE", help="log file to write (default under logs/)")
-    p.add_argument("--force", action="store_true", help="overwrite an existing --out or --plot file")
+    p.add_argument("--force", action="store_true",
+                   help="overwrite an existing --out, --plot or --export file")
     p.add_argument("--no-log", action="store_true", help="do not write a log")
+    p.add_argument("--export", metavar="FILE",
+                   help="also write every signal (SI units, one row per logged step) to FILE: "
+                   ".csv, .csv.gz or .parquet")
     p.add_argument("--plot", metavar="FILE.png",
                    help="also write the run's figure: pointing error against the limits with "
                    "the transmit state, joints, torques, estimate errors (no display needed)")
@@ -51,7 +55,7 @@ def command(args) -> int:
     """Run the scenario (or print its resolved configuration) and print the KPIs."""
     import json
 
-    from workbench.io.outputs import default_output, refuse_overwrite
+    from workbench.io.outputs import default_output, refuse_overwrite, table_path, write_frame
     from workbench.io.tables import format_kpis, format_verdict
     from workbench.scoring.verdict import headline, verdict
     from workbench.sim import simulate
@@ -66,7 +70,9 @@ def command(args) -> int:
             default_output(scenario.name, ".mcap")
         log.parent.mkdir(parents=True, exist_ok=True)
     plot = refuse_overwrite(args.plot, args.force) if args.plot else None
-    result = simulate(scenario, log, keep=plot is not None, overwrite=args.force)
+    export = table_path(args.export, args.force) if args.export else None
+    result = simulate(scenario, log, keep=plot is not None or export is not None,
+                      overwrite=args.force)
     kpis = dict(result.kpis)
     judged = verdict(scenario.config, kpis)
     if args.json:
@@ -85,8 +91,10 @@ def command(args) -> int:
         print("\n".join(format_verdict(judged)))
         if result.log:
             print(f"log: {result.log}\nview it: {self_command()} view {result.log}")
-    if plot is not None:
-        result.plot(plot)
-        if not args.json:
-            print(f"wrote {plot}")
+    for path, write in ((plot, result.plot),
+                        (export, lambda p: write_frame(result.to_frame(), p))):
+        if path is not None:
+            write(path)
+            if not args.json:
+                print(f"wrote {path}")
     return 1 if args.strict and not judged.passed else 0

@@ -22,6 +22,7 @@ from __future__ import annotations
 import time
 import warnings
 from pathlib import Path
+from typing import Any
 
 import numba as nb
 import numpy as np
@@ -142,8 +143,9 @@ def load_imu(path, fmt: str | None = None, *, recover: bool = False):
     raise WorkbenchError(f"{path}: {fmt!r} is not an IMU recording (use csv or ros2)")
 
 
-def replay_attitude(record, names, params=None) -> dict:
-    """Run each attitude estimator in ``names`` on ``record``; figures per estimator."""
+def replay_attitude(record, names, params=None, estimates: dict | None = None) -> dict:
+    """Run each attitude estimator in ``names`` on ``record``; figures per estimator.
+    ``estimates``: a dict that receives each estimator's attitudes ``q`` (n, 4)."""
     from estimators.attitude import run_attitude
     from workbench.scoring.orientation import orientation_errors
 
@@ -158,6 +160,8 @@ def replay_attitude(record, names, params=None) -> dict:
             figures.update(orientation_errors(q, record.q_ref, record.valid))
         figures["recorded_samples"] = int(len(record))  # `samples`: those the metrics count
         out[name] = figures
+        if estimates is not None:
+            estimates[name] = q
     return out
 
 
@@ -279,8 +283,59 @@ def format_csv_recovery(path, rec: dict) -> str:
             f"{rec['damage']}")
 
 
-def main(path, estimators, fmt=None, as_json=False, sets=(), recover=False) -> int:
-    """CLI body of ``workbench replay``."""
+def attitude_table(t, estimates: dict, q_ref=None) -> dict:
+    """Columns of an attitude export: ``t`` [s], then per estimator (and ``reference`` when the
+    recording has one) its quaternion ``<name>_qw … _qz`` (sensor-to-world, scalar first) and
+    ZYX angles ``<name>_roll_deg``, ``_pitch_deg``, ``_yaw_deg`` (R = Rz(yaw)·Ry(pitch)·Rx(roll)).
+    """
+    from scipy.spatial.transform import Rotation
+
+    cols = {"t": np.asarray(t, float)}
+    series = dict(estimates)
+    if q_ref is not None:
+        series["reference"] = q_ref
+    for name, q in series.items():
+        q = np.asarray(q, float)
+        for c, part in enumerate(("qw", "qx", "qy", "qz")):
+            cols[f"{name}_{part}"] = q[:, c]
+        ok = np.all(np.isfinite(q), axis=1)  # a lost reference stays nan
+        ypr = np.full((len(q), 3), np.nan)
+        if ok.any():
+            ypr[ok] = np.degrees(Rotation.from_quat(q[ok], scalar_first=True).as_euler("ZYX"))
+        for c, angle in ((2, "roll"), (1, "pitch"), (0, "yaw")):
+            cols[f"{name}_{angle}_deg"] = ypr[:, c]
+    return cols
+
+
+def plot_attitudes(cols: dict, path: Path, title: str) -> Path:
+    """Roll, pitch and yaw of each estimator (and the reference, dashed black) over time."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    names = [k[:-len("_roll_deg")] for k in cols if k.endswith("_roll_deg")]
+    fig, axes = plt.subplots(3, 1, figsize=(10, 7.5), sharex=True, constrained_layout=True)
+    for ax, angle in zip(axes, ("roll", "pitch", "yaw"), strict=True):
+        for name in names:
+            ref = name == "reference"
+            ax.plot(cols["t"], cols[f"{name}_{angle}_deg"], lw=1.2 if ref else 0.8,
+                    color="black" if ref else None, ls="--" if ref else "-", label=name)
+        ax.set_ylabel(f"{angle} [deg]")
+        ax.grid(alpha=0.3)
+    axes[0].legend(loc="upper right", fontsize=8, ncol=len(names))
+    axes[-1].set_xlabel("time [s]")
+    fig.suptitle(title)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def main(path, estimators, fmt=None, as_json=False, sets=(), recover=False, export=None,
+         plot=None, force=False) -> int:
+    """CLI body of ``workbench replay``; ``export``: write the estimated attitudes (CSV or
+    Parquet), ``plot``: draw them (PNG) — with or without a reference in the recording."""
     import json
 
     from estimators.attitude import PARAMS
@@ -302,9 +357,13 @@ def main(path, estimators, fmt=None, as_json=False, sets=(), recover=False) -> i
         from workbench.io.log import read_log
         from workbench.io.log.reader import format_recovery
 
+        if export or plot:
+            raise WorkbenchError(f"{path}: --export / --plot are for IMU recordings; a run's "
+                                 "signals are exported by `workbench run --export FILE.csv`")
+
         log = read_log(path, recover=recover)
         recovery = log.recovery
-        report = {"estimators": replay_run_log(path, estimators, sets, log=log)}
+        report: dict[str, Any] = {"estimators": replay_run_log(path, estimators, sets, log=log)}
         if recovery is not None:
             report["recovered"] = recovery
             if not as_json:
@@ -325,7 +384,22 @@ def main(path, estimators, fmt=None, as_json=False, sets=(), recover=False) -> i
         raise WorkbenchError(f"--estimator: {unknown[0]!r} is not an attitude estimator "
                              f"(known: {', '.join(PARAMS)})")
     params = _parse_sets(sets)
-    report = {"estimators": replay_attitude(record, estimators, params)}
+    from workbench.io.outputs import refuse_overwrite, table_path, write_frame
+
+    export = table_path(export, force) if export else None
+    plot = refuse_overwrite(plot, force) if plot else None
+    estimates: dict = {}
+    report = {"estimators": replay_attitude(record, estimators, params, estimates)}
+    if export is not None or plot is not None:
+        cols = attitude_table(record.t, estimates, record.q_ref)
+        if export is not None:
+            import pandas as pd
+
+            report["export"] = str(write_frame(pd.DataFrame(cols), export, index=False))
+        if plot is not None:
+            report["plot"] = str(plot_attitudes(cols, plot, f"{path.name}: estimated attitude"
+                                                + (" and the reference" if record.q_ref is not None
+                                                   else "")))
     if recovery is not None:
         report["recovered"] = recovery
     if as_json:
@@ -343,6 +417,12 @@ def main(path, estimators, fmt=None, as_json=False, sets=(), recover=False) -> i
                   f"{fig['total_rmse_deg']:>9.3f}°{rate:>12.3g}")
         else:
             print(f"{name:<16}{'(no reference orientation in the recording)':>33}{rate:>12.3g}")
+    for what in ("export", "plot"):
+        if what in report:
+            print(f"wrote {report[what]}")
+    if record.q_ref is None and export is None and plot is None:
+        print("(no reference to score against: --export FILE.csv or --plot FILE.png shows the "
+              "estimates)")
     return 0
 
 
