@@ -303,3 +303,23 @@ def test_an_rf_run_shows_its_c_n0_lock_and_transmit_on_the_first_screen(tmp_path
     assert set(panels["RF: lock, transmit [0/1]"]) == {"/run/rf/signals/estimators/rf/rf_locked",
                                                        "/run/rf/signals/monitor/monitor_transmit"}
     assert not any(name.startswith("RF:") for name in _panels(rrd))
+
+
+def test_the_pointing_panel_is_scaled_to_the_tracking_phase():
+    """Its top: 1.25 × the tracking phase's largest error, at least twice the 0.5° mute limit;
+    the time panel selects tracking, from the first acquisition to the last sample."""
+    from types import SimpleNamespace
+
+    from workbench.io.viewer import tracking_view
+
+    def log(kpis, end_s=20.0):
+        return SimpleNamespace(metadata={"kpis": kpis},
+                               topics={"/pointing": {"time_ns": np.array([0, int(end_s * 1e9)])}})
+
+    small = log({"acquisition_time_s": "4.733", "pointing_error_max_deg": "0.031"})
+    large = log({"acquisition_time_s": "6.5", "pointing_error_max_deg": "2.0"}, end_s=30.0)
+    never = log({"acquisition_time_s": "None", "pointing_error_max_deg": "120.6"})
+    assert tracking_view([small]) == (1.0, (4_733_000_000, 20_000_000_000))
+    assert tracking_view([small, large, never]) == (2.5, (4_733_000_000, 30_000_000_000))
+    assert tracking_view([never]) == (None, None)
+    assert tracking_view([log({})]) == (None, None)

@@ -260,11 +260,11 @@ def _send_limits(rec, rr, logs) -> None:
 
 
 # --------------------------------------------------------------------------------------------- layout
-def _series(name: str, paths, unit: str = ""):
+def _series(name: str, paths, unit: str = "", axis_y=None):
     import rerun.blueprint as rrb
 
     return rrb.TimeSeriesView(name=f"{name} [{unit}]" if unit else name, origin="/", contents=list(paths),
-                              plot_legend=rrb.PlotLegend(corner="LeftTop"))
+                              plot_legend=rrb.PlotLegend(corner="LeftTop"), axis_y=axis_y)
 
 
 _RF_LEVEL = ("cn0_dbhz",)
@@ -283,7 +283,31 @@ def rf_panels(sent: dict[str, list[str]]) -> dict[str, list[str]]:
     return {"level": level, "state": [p for p in paths if p.endswith(_RF_STATE)]}
 
 
-def blueprint(roots, extras, scene_roots=None, rf=None):
+def tracking_view(logs) -> tuple[float | None, tuple[int, int] | None]:
+    """``(top, span)``: the pointing panel's upper limit [deg] — the tracking phase's largest
+    error with a margin, and at least the 0.5° mute limit doubled, so the limits and an error of
+    hundredths of a degree stay readable while the acquisition slew runs off the top — and the
+    tracking phase ``(start, end)`` [ns] from the first log's acquisition time to the last
+    sample, from the logs' KPIs; ``None`` where no log acquired (the panel scales itself)."""
+    tops, starts = [], []
+    for log in logs:
+        kpis = log.metadata.get("kpis", {})
+        try:
+            acquired = float(kpis["acquisition_time_s"])
+            worst = float(kpis["pointing_error_max_deg"])
+        except (KeyError, TypeError, ValueError):  # never acquired ("None"), or no KPIs
+            continue
+        if np.isfinite(acquired) and np.isfinite(worst):
+            tops.append(max(2 * max(LIMITS_DEG), 1.25 * worst))
+            starts.append(acquired)
+    if not tops:
+        return None, None
+    end = max(int(log.topics[t]["time_ns"][-1]) for log in logs for t in log.topics
+              if log.topics[t]["time_ns"].size)
+    return max(tops), (int(round(min(starts) * 1e9)), end)
+
+
+def blueprint(roots, extras, scene_roots=None, rf=None, tracking=(None, None)):
     """The layout: 3D view on the left, the time-series panels on the right.
 
     Parameters
@@ -298,6 +322,9 @@ def blueprint(roots, extras, scene_roots=None, rf=None):
     rf : dict, optional
         :func:`rf_panels`: a row under the pointing error with the beacon's C/N0 and the lock and
         transmit states, so an RF-tracking run shows why it mutes on its first screen.
+    tracking : tuple
+        :func:`tracking_view`: the pointing panel's upper limit [deg] and the tracking phase
+        [ns], selected on the time panel (``None``: not known).
     """
     import rerun.blueprint as rrb
 
@@ -311,8 +338,11 @@ def blueprint(roots, extras, scene_roots=None, rf=None):
         # of sight (south, up) crosses it, so all three axes and the dish are seen from the side.
         eye_controls=rrb.EyeControls3D(position=(-2.3, 1.5, 1.7), look_target=(0.1, -0.2, 0.45), eye_up=(0, 0, 1)),
         line_grid=rrb.LineGrid3D(visible=True, spacing=0.5))
-    pointing = _series("pointing error", paths("/pointing", "error_deg") + [_limit_path(x) for x in LIMITS_DEG],
-                       "deg")
+    top, span = tracking
+    pointing = _series("pointing error" + (" (tracking phase; the acquisition slew runs off the top)"
+                                           if top is not None else ""),
+                       paths("/pointing", "error_deg") + [_limit_path(x) for x in LIMITS_DEG], "deg",
+                       axis_y=rrb.ScalarAxis(range=(0.0, top)) if top is not None else None)
     joints = rrb.Horizontal(*[_series(f"{axis} angle", paths("/joints", f"q_{axis}")
                                       + paths("/joints/command", f"q_{axis}"), "deg") for axis in AXES])
     torque = _series("torque", [p for axis in AXES for p in paths("/joints", f"tau_{axis}")], "N·m")
@@ -332,7 +362,8 @@ def blueprint(roots, extras, scene_roots=None, rf=None):
         shares.append(1.1)
     return rrb.Blueprint(
         rrb.Horizontal(view3d, rrb.Vertical(*rows, row_shares=shares), column_shares=[0.42, 0.58]),
-        rrb.TimePanel(state="collapsed", timeline=TIMELINE),
+        rrb.TimePanel(state="collapsed", timeline=TIMELINE, time_selection=None if span is None else
+                      rrb.components.AbsoluteTimeRange(*span)),
         rrb.BlueprintPanel(state="collapsed"), rrb.SelectionPanel(state="collapsed"),
     )
 
@@ -408,8 +439,8 @@ def main(logs: list[str], save: str | None = None, spawn: bool = True) -> int:
     _send_styles(rec, rr, roots, stems, sent)
     _send_limits(rec, rr, runs)
     # Active, not just default: a layout the user kept from an earlier view would hide new panels.
-    rec.send_blueprint(blueprint(roots, extras, scene_roots, rf_panels(by_topic)), make_active=True,
-                       make_default=True)
+    rec.send_blueprint(blueprint(roots, extras, scene_roots, rf_panels(by_topic), tracking_view(runs)),
+                       make_active=True, make_default=True)
     try:
         rec.flush(timeout_sec=FLUSH_TIMEOUT_S)
     except Exception as exc:  # a viewer that died or never listened (the SDK raises on timeout)
