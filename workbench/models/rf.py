@@ -26,8 +26,6 @@ from dataclasses import dataclass
 
 import numba as nb
 import numpy as np
-from scipy.optimize import brentq, minimize_scalar
-from scipy.signal import lfilter
 from scipy.special import beta, gamma, jv
 
 import workbench._numba_cache  # noqa: F401  (before any @njit: cross-file stale-cache safety)
@@ -222,6 +220,8 @@ class Panel(_Aperture):
 
 
 def _beamwidth(field_u, k: float) -> float:
+    from scipy.optimize import brentq  # here: scipy.optimize / scipy.signal cost ~1 s to import
+
     u3 = brentq(lambda u: field_u(u) ** 2 - 0.5, 1e-3, 6.0, xtol=1e-14)
     return 2.0 * math.asin(u3 / k)
 
@@ -234,6 +234,8 @@ def _first_sidelobe(field_u) -> float:
     null = int(np.argmax(e < 0.0))  # the first sign change: every lobe of this family alternates
     nxt = null + int(np.argmax(e[null:] > 0.0)) if np.any(e[null:] > 0.0) else u.size - 1
     i = null + int(np.argmax(np.abs(e[null:nxt])))
+    from scipy.optimize import minimize_scalar
+
     res = minimize_scalar(lambda x: -abs(float(field_u(x))), bounds=(u[i - 1], u[i + 1]), method="bounded",
                           options={"xatol": 1e-10})
     return 20.0 * math.log10(-res.fun)
@@ -519,6 +521,8 @@ class Scintillation:
         w = rng.standard_normal(int(n) - 1)
         out = np.empty(int(n))
         out[0] = x0
+        from scipy.signal import lfilter
+
         out[1:] = lfilter([q], [1.0, -a], w, zi=[a * x0])[0]
         return out
 
@@ -616,6 +620,8 @@ class Detector:
         ud = np.concatenate([np.full(n, float(y0)), u])[: u.size]
         if a == 0.0:
             return ud
+        from scipy.signal import lfilter
+
         return lfilter([0.0, 1.0 - a], [1.0, -a], ud, zi=[y0])[0] if u.size else ud
 
 
