@@ -28,6 +28,8 @@ class Plant:
     imbalance: np.ndarray  # (3, 4) bodies [m, c], workbench.models.plant.imbalance
     mount: np.ndarray  # (3,) the pedestal base from the vehicle's reference point [m]
     drive: np.ndarray  # (3, N_DRIVE), workbench.models.plant.drive; zeros without [antenna.drive]
+    # (3, N_TRANS), workbench.models.plant.transmission; zeros without [antenna.transmission]
+    transmission: np.ndarray | None = None
 
     @property
     def has_imbalance(self) -> bool:
@@ -38,6 +40,19 @@ class Plant:
         from workbench.models.plant.drive import D_KD
 
         return bool(np.any(self.drive[:, D_KD] > 0))
+
+    @property
+    def has_transmission(self) -> bool:
+        from workbench.models.plant.transmission import T_ON
+
+        return self.transmission is not None and bool(np.any(self.transmission[:, T_ON] > 0))
+
+    @property
+    def transmission_table(self) -> np.ndarray:
+        """The packed transmission table (zeros without one: what the loop gets)."""
+        from workbench.models.plant.transmission import N_TRANS
+
+        return self.transmission if self.transmission is not None else np.zeros((3, N_TRANS))
 
 
 def build_plant(cfg) -> Plant:
@@ -60,6 +75,14 @@ def build_plant(cfg) -> Plant:
         siso_inertias(paper_tab1())
     tau_max = np.inf if a.torque_limit_nm is None else np.asarray(a.torque_limit_nm, dtype=float)
     drive = np.zeros((3, N_DRIVE))
+    transmission = None
+    if a.transmission is not None:
+        from workbench.models.plant.transmission import pack_transmission
+
+        # before J gains the rotor: the load (hub and modes) is J, the motor side comes on top
+        transmission = pack_transmission(a.transmission, J, drive=a.drive)
+        if a.drive is None:
+            J = np.asarray(J, dtype=float) + np.asarray(a.transmission.motor_side_inertia_kg_m2)
     if a.drive is not None:
         # The plant's axis inertia gains the rotor's N²·J_m, and its torque limit is the lesser
         # of the demand's (torque_limit_nm) and the drive's η·N·K_t·I_max (what the controllers'
@@ -73,12 +96,14 @@ def build_plant(cfg) -> Plant:
     _check_step(params[0], law, dt, cfg.rates.plant_hz)
     if a.drive is not None:
         _check_back_emf(drive, params[0], dt, cfg.rates.plant_hz)
+    if transmission is not None:
+        _check_transmission(transmission, params[0], dt, cfg.rates.plant_hz)
     dh = DHParams.paper(d1=a.d1_m)
     bs = np.asarray(a.boresight, dtype=float)
     return Plant(params[0], law, dh, pack_dh(dh), bs / np.linalg.norm(bs),
                  a.base_coupling, np.radians(a.initial_deg),
                  pack_imbalance(a.body_mass_kg, a.body_com_m),
-                 np.asarray(a.mount_position_m, dtype=float), drive)
+                 np.asarray(a.mount_position_m, dtype=float), drive, transmission)
 
 
 def _check_drive(drive, plant_hz) -> None:
@@ -117,6 +142,29 @@ def _check_back_emf(drive, params, dt, plant_hz) -> None:
             f"rates.plant_hz = {plant_hz:g}: the back-EMF damps the {AXES[worst]} axis at "
             f"{lam[worst]:.4g} 1/s (η·N²·K_t²/(R·J)), more than {BACK_EMF_STEP:g}/dt; use "
             f"plant_hz >= {math.ceil(lam[worst] / BACK_EMF_STEP):d}"), stacklevel=3)
+
+
+def _check_transmission(table, params, dt, plant_hz) -> None:
+    """Warn (before the run) when the plant step is outside RK4's stability region on a
+    transmission's eigenvalues (the chain in contact, hub viscous damping included)."""
+    from workbench import AXES
+    from workbench.errors import StabilityWarning
+    from workbench.models.plant.siso import P_B
+    from workbench.models.plant.transmission import linear_system
+
+    for a in range(3):
+        A, _ = linear_system(table, a, params[a, P_B])
+        z = np.linalg.eigvals(A) * dt
+        z = z[np.abs(z) > 1e-6]  # the rigid-body modes (a double zero, split by round-off)
+        growth = np.abs(1 + z + z**2 / 2 + z**3 / 6 + z**4 / 24)
+        if z.size and np.max(growth) > 1.0:
+            fastest = float(np.max(np.abs(z)) / dt)
+            warnings.warn(StabilityWarning(
+                f"rates.plant_hz = {plant_hz:g}: the step {dt:g} s is outside RK4's stability "
+                f"region on the {AXES[a]} transmission (its fastest eigenvalue {fastest:.4g} "
+                f"1/s, {fastest / (2 * math.pi):.4g} Hz); use plant_hz >= "
+                f"{math.ceil(fastest / 2.5):d} or a softer antenna.transmission"), stacklevel=3)
+            return
 
 
 def _check_step(params, law, dt, plant_hz) -> None:

@@ -61,6 +61,45 @@ class Drive(Section):
         return self
 
 
+UnitFraction = Annotated[float, Field(ge=0, lt=1)]
+
+
+class Mode(Section):
+    """A structural mode of each axis (pedestal, reflector): a share of the load inertia on a
+    spring-damper to the hub, with its frequency and damping ratio with the hub held."""
+
+    name: str = ""  # what it is (pedestal, reflector): for the reader and the log
+    frequency_hz: PositiveAxes
+    damping_ratio: tuple[NonNegative, NonNegative, NonNegative] = (0.02, 0.02, 0.02)
+    inertia_fraction: tuple[UnitFraction, UnitFraction, UnitFraction]  # of J; 0: none there
+
+
+class Transmission(Section):
+    """The transmission of each axis (:mod:`workbench.models.plant.transmission`): a compliant
+    belt or gear with damping and backlash between the motor side and the load, and up to two
+    structural modes. Absent, each axis is one rigid body. Stiffness, damping and inertias are
+    referred to the load side."""
+
+    stiffness_nm_rad: PositiveAxes
+    damping_nms_rad: tuple[NonNegative, NonNegative, NonNegative] = (0.0, 0.0, 0.0)
+    backlash_deg: tuple[NonNegative, NonNegative, NonNegative] = (0.0, 0.0, 0.0)  # total play
+    # the motor side referred to the load; with [antenna.drive] it is the rotor's N²·J_m
+    motor_side_inertia_kg_m2: PositiveAxes | None = None
+    modes: Annotated[list[Mode], Field(max_length=2)] = []
+
+    @model_validator(mode="after")
+    def _consistent(self):
+        for a in range(3):
+            total = sum(m.inertia_fraction[a] for m in self.modes)
+            if not total < 1.0:
+                raise ValueError(f"modes: the inertia_fraction of {AXES[a]} adds up to "
+                                 f"{total:g}; the hub needs a share (the sum must be < 1)")
+        if any(b >= 90.0 for b in self.backlash_deg):
+            raise ValueError("backlash_deg: a play of 90 degrees or more (degrees, total "
+                             "flank-to-flank width, not radians?)")
+        return self
+
+
 class Antenna(Section):
     """The 3-axis antenna: axis dynamics (paper eq. 2), friction law, limits and kinematics.
 
@@ -94,6 +133,10 @@ class Antenna(Section):
     # (the plant adds N²·J_m of the rotor) and torque_limit_nm the demand's limit (the plant's
     # is the lesser of it and the drive's η·N·K_t·I_max).
     drive: Drive | None = None
+    # The transmission ([antenna.transmission], workbench.models.plant.transmission): belt or
+    # gear compliance with backlash, structural modes; absent, each axis is rigid. With it
+    # inertia_kg_m2 is the load (hub and modes), the motor side comes on top.
+    transmission: Transmission | None = None
 
     @model_validator(mode="after")
     def _friction_levels(self):
@@ -104,6 +147,18 @@ class Antenna(Section):
             raise ValueError("friction 'stribeck' needs static_friction_nm")
         if not np.linalg.norm(self.boresight) > 0:
             raise ValueError("boresight must be a non-zero vector")
+        if self.transmission is not None:
+            given = self.transmission.motor_side_inertia_kg_m2 is not None
+            if self.drive is not None and given:
+                raise ValueError("transmission.motor_side_inertia_kg_m2: with [antenna.drive] the "
+                                 "motor side is the drive's rotor (N²·motor_inertia_kg_m2); "
+                                 "leave this key out")
+            if self.drive is None and not given:
+                raise ValueError("transmission.motor_side_inertia_kg_m2: required without "
+                                 "[antenna.drive] (the motor side's inertia referred to the load)")
+            if self.drive is not None and not all(j > 0 for j in self.drive.motor_inertia_kg_m2):
+                raise ValueError("transmission: the motor side needs an inertia: "
+                                 "drive.motor_inertia_kg_m2 must be > 0 on every axis")
         if not np.all(np.abs(self.body_com_m) <= 5.0):
             raise ValueError("body_com_m: a centre of mass more than 5 m from its joint "
                              "(metres, not millimetres?)")

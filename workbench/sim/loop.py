@@ -34,6 +34,8 @@ from workbench.models.kinematics_nb import boresight_error, chain_truth
 from workbench.models.plant.drive import D_JC, drive_step
 from workbench.models.plant.imbalance import imbalance_torques
 from workbench.models.plant.siso import net_torque, step_axis
+from workbench.models.plant.transmission import S_CONTACT, S_QM, S_WM, shaft_torque, \
+    transmission_step
 from workbench.sim import exo as X
 from workbench.sim.dispatch import floats, ints, step_at
 
@@ -62,13 +64,15 @@ _F1, _F2, _I1, _I2 = (nb.types.float64[::1], nb.types.float64[:, ::1], nb.types.
 _I64 = nb.types.int64
 _CHUNK_SIGNATURE = _I64(_I64, _I64, nb.types.float64, _I64, _F2, _F1, nb.types.boolean, _F1, _F2,
                         _I2, _I2, _I1, _F2, _I64, _F1, _I64, _F2, _F1, _F1, _I1, _I1, _I1, _I1,
-                        _F2, _I1, nb.types.boolean, _F2, _F1, nb.types.boolean, _F2, _F1)
+                        _F2, _I1, nb.types.boolean, _F2, _F1, nb.types.boolean, _F2, _F1,
+                        nb.types.boolean, _F2, _F2)
 
 
 @nb.njit(_CHUNK_SIGNATURE, cache=True)
 def run_chunk(k0, n, dt, law, pp, x, coupling, dh, exo, steps, views, every, ring, latency, bus,
               rec_every, rec, pointing, rate_limit, status, est_cols, truth_cols, angle, sums,
-              rec_cols, imbalanced, bodies, mount, driven, drive, dstate):
+              rec_cols, imbalanced, bodies, mount, driven, drive, dstate, transmitted, trans,
+              tstate):
     """Advance ``n`` plant steps from global step ``k0``; returns the number of record rows.
 
     Plant: ``law``, ``pp`` (packed axis parameters, :mod:`workbench.models.plant.siso`), ``x =
@@ -103,6 +107,12 @@ def run_chunk(k0, n, dt, law, pp, x, coupling, dh, exo, steps, views, every, rin
     then gets the drive's load torque (logged as ``tau``, the current at ``t_k`` as
     ``motor_current``) and the base reaction of its load and rotor, ``(J + N·J_m)·α``. The
     back-EMF is taken at the step's midpoint, extrapolated from the last two rates.
+
+    Transmission (``transmitted``): each axis is the chain of
+    :mod:`workbench.models.plant.transmission` (table ``trans``, state ``tstate``, updated in
+    place; ``x`` is then the load hub's): the torque (the ideal source's or the drive's, which
+    then reads the motor side's angle and rate) drives the motor side, the friction, the
+    imbalance and the base reaction act on the hub and the modes.
     """
     nring = ring.shape[0]
     m = steps.shape[0]
@@ -127,6 +137,12 @@ def run_chunk(k0, n, dt, law, pp, x, coupling, dh, exo, steps, views, every, rin
             bus[B.VEH_VEL + a] = exo[i, X.VELOCITY + a]
             bus[B.LOS + a] = exo[i, X.LOS + a]
             bus[B.MOTOR_CURRENT + a] = dstate[a]  # zero without a drive
+        if transmitted:
+            for a in range(3):
+                bus[B.MOTOR_Q + a] = tstate[a, S_QM]
+                bus[B.MOTOR_QD + a] = tstate[a, S_WM]
+                bus[B.SHAFT_TORQUE + a] = shaft_torque(trans, a, tstate, x)
+                bus[B.CONTACT + a] = tstate[a, S_CONTACT]
         bus[B.SLANT_RANGE] = exo[i, X.RANGE]
         # The chain at the step's true angles, once for everyone: the sensors read it from the
         # loop block, the coupling and the scoring use it here.
@@ -163,6 +179,17 @@ def run_chunk(k0, n, dt, law, pp, x, coupling, dh, exo, steps, views, every, rin
             cmd = ring[delayed, a] if k >= latency else 0.0
             u_raw = cmd + exo[i, X.TORQUE + a]
             tmax = pp[a, 5]
+            if transmitted:  # the chain: the torque drives the motor side
+                tau = min(max(u_raw, -tmax), tmax)
+                if driven:
+                    w = tstate[a, S_WM]
+                    tau, dstate[a] = drive_step(drive, a, tau, dstate[a], tstate[a, S_QM],
+                                                1.5 * w - 0.5 * dstate[3 + a], dt)
+                    dstate[3 + a] = w
+                bus[B.TAU + a] = tau
+                transmission_step(trans, a, tstate, x, law, pp[a, 1], pp[a, 2], pp[a, 3],
+                                  pp[a, 4], tau, alpha, t_imb[a], dt)
+                continue
             if driven:
                 w = x[3 + a]
                 tau, dstate[a] = drive_step(drive, a, min(max(u_raw, -tmax), tmax), dstate[a],

@@ -174,6 +174,10 @@ class _Run:
         self.x = np.concatenate([q0, np.zeros(3)])
         # the drive's state between chunks: motor currents, the previous step's rates
         self.drive_state = np.concatenate([np.zeros(3), self.x[3:]])
+        # the transmission's state between chunks: motor side, modes, contact
+        from workbench.models.plant.transmission import init_state
+
+        self.trans_state = init_state(plant.transmission_table, self.x)
         self.bus = np.zeros(layout.size)
         self.ring = np.zeros((self.latency + 1, 3))
         self.steps = step_table([st.step for st in stages])
@@ -240,7 +244,8 @@ class _Run:
                          self.latency, self.bus, self.rec_every, self.rec, self.pointing,
                          self.rate_limit, status, *self.scored_arrays, self.est_sums,
                          self.rec_cols, plant.has_imbalance, plant.imbalance, plant.mount,
-                         plant.has_drive, plant.drive, self.drive_state)
+                         plant.has_drive, plant.drive, self.drive_state,
+                         plant.has_transmission, plant.transmission_table, self.trans_state)
         self.t_done = (k0 + n) * dt  # simulated so far (the log follows once this part is written)
         # A view of the reused record buffer: only what is kept past this chunk is copied.
         rows_ = self.rec[:rows].copy() if self.keep else self.rec[:rows]

@@ -26,6 +26,9 @@ topic                 message type                 fields                       
                                                    ``tau_<axis>``
 ``/joints/command``   ``workbench.JointsCommand``  ``t``, ``q_<axis>``, ``qd_<axis>``               s, rad, rad/s
 ``/joints/drive``     ``workbench.JointsDrive``    ``t``, ``current_<axis>`` (with a drive)         s, A
+``/joints/            ``workbench.Joints           ``t``, ``motor_q_<axis>``, ``motor_qd_<axis>``,  s, rad, rad/s, N·m,
+transmission``        Transmission``               ``shaft_torque_<axis>``, ``contact_<axis>``      -
+                                                   (with a transmission)
 ``/vehicle``          ``workbench.Vehicle``        ``t``, ``rpy_roll``, ``rpy_pitch``, ``rpy_yaw``, s, rad, rad/s
                                                    ``rate_roll``, ``rate_pitch``, ``rate_yaw``
 ``/pointing``         ``workbench.Pointing``       ``t``, ``error``, ``error_deg``,                 s, rad, deg, -
@@ -74,6 +77,9 @@ TOPICS = (
     Topic("/joints", "workbench.Joints", "t, q_<axis>, qd_<axis>, tau_<axis>", "s, rad, rad/s, N*m"),
     Topic("/joints/command", "workbench.JointsCommand", "t, q_<axis>, qd_<axis>", "s, rad, rad/s"),
     Topic("/joints/drive", "workbench.JointsDrive", "t, current_<axis> (with [antenna.drive])", "s, A"),
+    Topic("/joints/transmission", "workbench.JointsTransmission",
+          "t, motor_q_<axis>, motor_qd_<axis>, shaft_torque_<axis>, contact_<axis> "
+          "(with [antenna.transmission])", "s, rad, rad/s, N*m, -1/0/+1"),
     Topic("/vehicle", "workbench.Vehicle", "t, rpy_roll, rpy_pitch, rpy_yaw, rate_roll, rate_pitch, rate_yaw",
           "s, rad, rad/s"),
     Topic("/pointing", "workbench.Pointing", "t, error, error_deg, boresight_x|y|z, los_x|y|z",

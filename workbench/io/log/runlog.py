@@ -79,6 +79,12 @@ def write_part(recorder, part, layout, plant, frames_every):
         recorder.write_signals("/joints/drive", t_ns,
                                {"current": rows[:, B.MOTOR_CURRENT:B.MOTOR_CURRENT + 3]},
                                {"current": list(AXES)})
+    if plant.has_transmission:  # the motor side, the shaft torque, the flank in contact
+        recorder.write_signals("/joints/transmission", t_ns,
+                               {name: rows[:, layout.get(name).slice]
+                                for name in ("motor_q", "motor_qd", "shaft_torque", "contact")},
+                               {name: list(AXES) for name in ("motor_q", "motor_qd",
+                                                              "shaft_torque", "contact")})
     err = part["pointing_error"]
     recorder.write_signals("/pointing", t_ns,
                            {"error": err, "error_deg": np.degrees(err), "transmit": part["tx"],
