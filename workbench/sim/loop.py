@@ -34,8 +34,13 @@ from workbench.models.kinematics_nb import boresight_error, chain_truth
 from workbench.models.plant.drive import D_JC, drive_step
 from workbench.models.plant.imbalance import imbalance_torques
 from workbench.models.plant.siso import net_torque, step_axis
-from workbench.models.plant.transmission import S_CONTACT, S_QM, S_WM, shaft_torque, \
-    transmission_step
+from workbench.models.plant.transmission import (
+    S_CONTACT,
+    S_QM,
+    S_WM,
+    shaft_torque,
+    transmission_step,
+)
 from workbench.sim import exo as X
 from workbench.sim.dispatch import floats, ints, step_at
 
