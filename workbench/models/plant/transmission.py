@@ -67,6 +67,8 @@ MAX_SEGMENTS = 16
 MAX_MODES = 2
 
 _ROOT_ITERATIONS = 80
+LOCATE_TOLERANCE = 1e-9
+"""An event is located to this fraction of the step (the bracket's width)."""
 
 # Event kinds: an event has happened when its function is > 0 (the load's stop: >= 0).
 E_ENTER_POS, E_ENTER_NEG, E_LEAVE_POS, E_LEAVE_NEG, E_STOP, E_BREAK = range(6)
@@ -173,50 +175,59 @@ def _hub_load(t, a, y, contact):
 
 
 @nb.njit(cache=True, inline="always")
-def _accel(t, a, law, fr, m, u, y):
+def _accel(t, a, law, fr, m, u, y, modes):
     """Accelerations (motor, hub, mode 1, mode 2) in the mode ``m = (contact, sf, stuck)``;
-    ``fr = (b, T_c, T_s, width)``, ``u = (motor torque, hub torque, α)`` (base reactions in)."""
+    ``fr = (b, T_c, T_s, width)``, ``u = (motor torque, hub torque, α)`` (base reactions in);
+    ``modes``: whether the axis has structural modes (else their states stand still)."""
     contact, sf, stuck = m
     ts = _shaft(t[a, T_K], t[a, T_C], t[a, T_BETA], contact, y[0] - y[2], y[1] - y[3])
-    t1 = _mode_torque(t, a, T_K1, y[2], y[3], y[4], y[5])
-    t2 = _mode_torque(t, a, T_K2, y[2], y[3], y[6], y[7])
+    t1, t2, a1, a2 = 0.0, 0.0, 0.0, 0.0
+    if modes:
+        t1 = _mode_torque(t, a, T_K1, y[2], y[3], y[4], y[5])
+        t2 = _mode_torque(t, a, T_K2, y[2], y[3], y[6], y[7])
+        a1 = t1 * t[a, T_IJ1] - u[2] * t[a, T_ON1]
+        a2 = t2 * t[a, T_IJ2] - u[2] * t[a, T_ON2]
     am = (u[0] - ts) * t[a, T_IJM]
     ah = 0.0
     if stuck == 0.0:
         ah = (ts - t1 - t2 + u[1] - fr[0] * y[3]
               - kinetic_friction(law, y[3], sf, fr[1], fr[2], fr[3])) * t[a, T_IJH]
-    a1 = t1 * t[a, T_IJ1] - u[2] * t[a, T_ON1]
-    a2 = t2 * t[a, T_IJ2] - u[2] * t[a, T_ON2]
     return am, ah, a1, a2
 
 
 @nb.njit(cache=True, inline="always")
-def _ahead(y, h, d):
+def _ahead(y, h, d, modes):
     """``y + h·ẏ`` with ``ẏ`` = (the rates of ``d``'s state, the accelerations ``d[1]``)."""
     v, acc = d
+    if not modes:
+        return (y[0] + h * v[1], y[1] + h * acc[0], y[2] + h * v[3], y[3] + h * acc[1],
+                y[4], y[5], y[6], y[7])
     return (y[0] + h * v[1], y[1] + h * acc[0], y[2] + h * v[3], y[3] + h * acc[1],
             y[4] + h * v[5], y[5] + h * acc[2], y[6] + h * v[7], y[7] + h * acc[3])
 
 
 def _rk4_py(t, a, law, fr, m, u, y, h):
     """One classical RK4 step of the chain's state ``y`` (8-tuple) over ``h`` in the mode ``m``."""
-    k1 = _accel(t, a, law, fr, m, u, y)
-    y2 = _ahead(y, 0.5 * h, (y, k1))
-    k2 = _accel(t, a, law, fr, m, u, y2)
-    y3 = _ahead(y, 0.5 * h, (y2, k2))
-    k3 = _accel(t, a, law, fr, m, u, y3)
-    y4 = _ahead(y, h, (y3, k3))
-    k4 = _accel(t, a, law, fr, m, u, y4)
+    modes = t[a, T_ON1] != 0.0 or t[a, T_ON2] != 0.0
+    k1 = _accel(t, a, law, fr, m, u, y, modes)
+    y2 = _ahead(y, 0.5 * h, (y, k1), modes)
+    k2 = _accel(t, a, law, fr, m, u, y2, modes)
+    y3 = _ahead(y, 0.5 * h, (y2, k2), modes)
+    k3 = _accel(t, a, law, fr, m, u, y3, modes)
+    y4 = _ahead(y, h, (y3, k3), modes)
+    k4 = _accel(t, a, law, fr, m, u, y4, modes)
     g = h / 6.0
-    out = (y[0] + g * (y[1] + 2.0 * y2[1] + 2.0 * y3[1] + y4[1]),
-           y[1] + g * (k1[0] + 2.0 * k2[0] + 2.0 * k3[0] + k4[0]),
-           y[2] + g * (y[3] + 2.0 * y2[3] + 2.0 * y3[3] + y4[3]),
-           y[3] + g * (k1[1] + 2.0 * k2[1] + 2.0 * k3[1] + k4[1]),
-           y[4] + g * (y[5] + 2.0 * y2[5] + 2.0 * y3[5] + y4[5]),
-           y[5] + g * (k1[2] + 2.0 * k2[2] + 2.0 * k3[2] + k4[2]),
-           y[6] + g * (y[7] + 2.0 * y2[7] + 2.0 * y3[7] + y4[7]),
-           y[7] + g * (k1[3] + 2.0 * k2[3] + 2.0 * k3[3] + k4[3]))
-    return out
+    q0 = y[0] + g * (y[1] + 2.0 * y2[1] + 2.0 * y3[1] + y4[1])
+    w0 = y[1] + g * (k1[0] + 2.0 * k2[0] + 2.0 * k3[0] + k4[0])
+    q1 = y[2] + g * (y[3] + 2.0 * y2[3] + 2.0 * y3[3] + y4[3])
+    w1 = y[3] + g * (k1[1] + 2.0 * k2[1] + 2.0 * k3[1] + k4[1])
+    if not modes:
+        return (q0, w0, q1, w1, y[4], y[5], y[6], y[7])
+    return (q0, w0, q1, w1,
+            y[4] + g * (y[5] + 2.0 * y2[5] + 2.0 * y3[5] + y4[5]),
+            y[5] + g * (k1[2] + 2.0 * k2[2] + 2.0 * k3[2] + k4[2]),
+            y[6] + g * (y[7] + 2.0 * y2[7] + 2.0 * y3[7] + y4[7]),
+            y[7] + g * (k1[3] + 2.0 * k2[3] + 2.0 * k3[3] + k4[3]))
 
 
 _rk4 = nb.njit(cache=True, inline="always")(_rk4_py)
@@ -246,20 +257,36 @@ def _happened(kind, g):
     return g > 0.0 or (kind == E_STOP and g == 0.0)
 
 
+@nb.njit(cache=True, inline="always")
+def _smooth(f, t, a, y, m, u, Ts):
+    """The smooth pieces of the event functions: ``p₊``, ``k·p₊ + c·ṗ₊``, ``−p₋``,
+    ``−(k·p₋ + c·ṗ₋)`` (``g₊`` and ``g₋`` are the minima of the pairs), the stop's and the
+    breakaway's."""
+    if f <= 3:
+        k, c, beta = t[a, T_K], t[a, T_C], t[a, T_BETA]
+        d, dd = y[0] - y[2], y[1] - y[3]
+        p = d - beta if f <= 1 else d + beta
+        v = p if f == 0 or f == 2 else k * p + c * dd
+        return v if f <= 1 else -v
+    return _event(E_STOP if f == 4 else E_BREAK, t, a, y, m, u, Ts)
+
+
 @nb.njit(cache=True)
-def _locate(kind, t, a, law, fr, m, u, y, h, g_end):
-    """Step length in (0, h] at which event ``kind`` happens from ``y`` (Illinois regula falsi on
-    the RK4 step length); the returned end of the bracket is on the side where it has happened."""
-    lo, g_lo = 0.0, _event(kind, t, a, y, m, u, fr[2])
-    hi, g_hi = h, g_end
+def _root(f, sign, closed, t, a, law, fr, m, u, y, h, g_lo, g_hi):
+    """Step length in (0, h] at which ``sign·_smooth(f)`` turns positive (``closed``: reaches
+    zero) from ``g_lo ≤ 0`` at 0 to ``g_hi`` at ``h`` (Illinois regula falsi on the RK4 step
+    length); the returned end of the bracket is on the side where it has."""
+    lo, hi = 0.0, h
     side = 0
-    tol = 1e-15 * h
+    # 1e-12 s at a 1 ms step: an impact's torque jump c·ṗ misplaced by that moves the rates by
+    # (c·ṗ/J_m)·1e-12 s, far below RK4's own error
+    tol = LOCATE_TOLERANCE * h
     for _ in range(_ROOT_ITERATIONS):
         x = (lo * g_hi - hi * g_lo) / (g_hi - g_lo)
         if not (lo < x < hi):
             x = 0.5 * (lo + hi)
-        g = _event(kind, t, a, _rk4_rare(t, a, law, fr, m, u, y, x), m, u, fr[2])
-        if _happened(kind, g):
+        g = sign * _smooth(f, t, a, _rk4_rare(t, a, law, fr, m, u, y, x), m, u, fr[2])
+        if g > 0.0 or (closed and g == 0.0):
             hi, g_hi = x, g
             if side == 1:
                 g_lo *= 0.5
@@ -272,6 +299,30 @@ def _locate(kind, t, a, law, fr, m, u, y, h, g_end):
         if hi - lo <= tol:
             break
     return hi
+
+
+@nb.njit(cache=True)
+def _locate(kind, t, a, law, fr, m, u, y, h, y_end):
+    """Step length in (0, h] at which event ``kind`` happens from ``y`` (``y_end``: the state after
+    ``h``), on the side where it has. A flank's ``g = min(p, k·p + c·ṗ)`` is located through its
+    smooth pieces (a root finder converges slowly across the kink of the minimum): contact begins
+    at the later of their upward crossings, ends at the earlier of their downward ones."""
+    Ts = fr[2]
+    if kind >= E_STOP:
+        f = 4 if kind == E_STOP else 5
+        return _root(f, 1.0, kind == E_STOP, t, a, law, fr, m, u, y, h,
+                     _smooth(f, t, a, y, m, u, Ts), _smooth(f, t, a, y_end, m, u, Ts))
+    f0 = 0 if kind == E_ENTER_POS or kind == E_LEAVE_POS else 2
+    entering = kind <= E_ENTER_NEG
+    sign = 1.0 if entering else -1.0
+    x = 0.0 if entering else h
+    for f in (f0, f0 + 1):
+        g0 = sign * _smooth(f, t, a, y, m, u, Ts)
+        g1 = sign * _smooth(f, t, a, y_end, m, u, Ts)
+        if g1 > 0.0 and g0 <= 0.0:  # this piece crosses in the step
+            r = _root(f, sign, False, t, a, law, fr, m, u, y, h, g0, g1)
+            x = max(x, r) if entering else min(x, r)
+    return x if x > 0.0 else h
 
 
 @nb.njit(cache=True, inline="always")
@@ -308,13 +359,15 @@ def _friction_mode(t, a, y, contact, ul, Ts, stiction):
 
 
 @nb.njit(cache=True)
-def _segmented(t, a, law, fr, contact, sf, stuck, u, y, h):
-    """The step from ``y`` split at its located events; returns ``(y(h), contact)``."""
+def _segmented(t, a, law, fr, contact, sf, stuck, u, y, h, y1):
+    """The step from ``y`` split at its located events (``y1``: the unsplit step's end); returns
+    ``(y(h), contact)``."""
     stiction = has_stiction(law)
     rest = h
-    for _ in range(MAX_SEGMENTS):
+    for seg in range(MAX_SEGMENTS):
         m = (contact, sf, stuck)
-        y1 = _rk4_rare(t, a, law, fr, m, u, y, rest)
+        if seg > 0:
+            y1 = _rk4_rare(t, a, law, fr, m, u, y, rest)
         e1, e2, e3 = _kinds(t, a, stiction, contact, stuck)
         first, x_first = -1, rest
         for kind in (e1, e2, e3):
@@ -322,7 +375,7 @@ def _segmented(t, a, law, fr, contact, sf, stuck, u, y, h):
                 continue
             g = _event(kind, t, a, y1, m, u, fr[2])
             if _happened(kind, g):
-                x = _locate(kind, t, a, law, fr, m, u, y, rest, g)
+                x = _locate(kind, t, a, law, fr, m, u, y, rest, y1)
                 if first < 0 or x < x_first:
                     first, x_first = kind, x
         if first < 0:
@@ -376,7 +429,7 @@ def transmission_step(t, a, s, x, law, b, Tc, Ts, width, tau, alpha, t_ext, h):
            or (e2 >= 0 and _happened(e2, _event(e2, t, a, y1, m, u, Ts)))
            or (e3 >= 0 and _happened(e3, _event(e3, t, a, y1, m, u, Ts))))
     if hit:
-        y1, contact = _segmented(t, a, law, fr, contact, sf, stuck, u, y, h)
+        y1, contact = _segmented(t, a, law, fr, contact, sf, stuck, u, y, h, y1)
         s[a, S_CONTACT] = contact
     s[a, S_QM], s[a, S_WM] = y1[0], y1[1]
     x[a], x[3 + a] = y1[2], y1[3]
