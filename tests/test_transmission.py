@@ -237,6 +237,42 @@ def test_backlash_with_a_sticking_hub_follows_solve_ivp():
         assert stuck.any() and np.all(res.qd[stuck, a] == 0.0)  # at rest exactly
 
 
+@pytest.mark.parametrize(("p0", "pd0", "u"), [(-1e-4, 0.5, 0.5), (-3e-4, 0.5, 0.5),
+                                         (-1e-5, 0.05, 0.5), (-2e-4, 0.3, -0.5)])
+def test_one_step_across_a_contact_is_solve_ivps(p0, pd0, u):
+    """One plant step from inside the gap into contact on the positive flank: the located split
+    step against solve_ivp (the contact as a terminal event, then the contact ODE) to 1e-8 rad —
+    RK4's own error over the step, without the trajectories' accumulation."""
+    from workbench.models.antenna import build_plant
+    from workbench.models.plant import transmission as T
+
+    backlash = 0.2
+    beta = 0.5 * math.radians(backlash)
+    table = build_plant(_scenario(_tr(backlash_deg=backlash)).config).transmission
+    y0 = np.array([beta + p0, pd0, 0.0, 0.0])
+    x = np.array([0.0, 0.0, 0.0, 0.0, 0.0, 0.0])
+    s = T.init_state(table, x)
+    s[0, T.S_QM], s[0, T.S_WM] = y0[0], y0[1]
+    T.transmission_step(table, 0, s, x, 0, 0.0, 0.0, 0.0, 1e-3, u, 0.0, 0.0, DT)
+
+    def rhs(t, y, contact):
+        f = max(0.0, K * (y[0] - y[2] - beta) + C * (y[1] - y[3])) if contact else 0.0
+        return [y[1], (u - f) / JM, y[3], f / JL]
+
+    def touch(t, y, contact):
+        return y[0] - y[2] - beta
+    touch.terminal, touch.direction = True, 1
+    gap = solve_ivp(rhs, (0.0, DT), y0, args=(False,), events=touch, method="DOP853",
+                    rtol=1e-13, atol=1e-15)
+    assert gap.status == 1  # it does reach the flank inside the step
+    ref = solve_ivp(rhs, (gap.t[-1], DT), gap.y[:, -1], args=(True,), method="DOP853",
+                    rtol=1e-13, atol=1e-15).y[:, -1]
+    assert s[0, T.S_CONTACT] == 1.0
+    assert abs(s[0, T.S_QM] - ref[0]) <= 1e-8
+    assert abs(x[0] - ref[2]) <= 1e-8
+    assert abs(s[0, T.S_WM] - ref[1]) <= 1e-6
+
+
 # --------------------------------------------------------------------------------------------- modes
 def _frequency(t, x):
     """Frequency of an oscillation about its mean from its first and last upward zero crossings
