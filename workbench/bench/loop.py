@@ -16,9 +16,15 @@ import workbench._numba_cache  # noqa: F401  (before any @njit: the one cache me
 from workbench.bench.harness import Context, Result, entry, median_time, with_target
 from workbench.sim.dispatch import floats, ints, step_at
 
+COMPLIANT = ("antenna.transmission={stiffness_nm_rad=[8000.0,7100.0,6200.0], "
+             "damping_nms_rad=[1.8,1.5,1.1], backlash_deg=[0.01,0.01,0.01], "
+             "motor_side_inertia_kg_m2=[0.043,0.030,0.019]}")
+"""The compliant drive train of the bench: docs/transmission.md's belts, with backlash."""
+
 
 @entry("closed_loop_realtime_factor", "60 s closed-loop ship_tracking, no log, vs a plain "
-       "Python loop over python-control / filterpy objects; ship_rf_tracking (RF on) vs it")
+       "Python loop over python-control / filterpy objects; ship_rf_tracking (RF on) and "
+       "ship_tracking on compliant belts with backlash vs it")
 def _bench_closed_loop(ctx: Context) -> list[Result]:
     """Real-time factor of the compiled closed loop (sensors, kalman, tracker + IK, cascade,
     kinematics, KPIs) and of the same signal flow as a plain Python loop
@@ -34,6 +40,10 @@ def _bench_closed_loop(ctx: Context) -> list[Result]:
     # RF tracking on (issue #13): the MEMS chain, the beacon and rf-track, against the ship loop
     # measured just before it
     compiled_rf = median_time(lambda: simulate(rf, None, keep=False), repeats)
+    # A compliant drive train (issue #14): belts with 0.01° of backlash on every axis, the example
+    # of docs/transmission.md, against the rigid loop
+    belt = load_scenario(shipped("ship_tracking"), ["duration_s=60", COMPLIANT])
+    compiled_belt = median_time(lambda: simulate(belt, None, keep=False), repeats)
     short = 1.0 if ctx.quick else 3.0
     python_s = median_time(lambda: baseline.run(scenario, short), 1, warmup=0) * 60.0 / short
     return [
@@ -43,6 +53,9 @@ def _bench_closed_loop(ctx: Context) -> list[Result]:
                     ">=", 1000.0),
         with_target(Result("closed_loop_rf_realtime_factor", 60.0 / compiled_rf, "x",
                            "closed_loop_realtime_factor", compiled / compiled_rf),
+                    ">=", 1000.0),
+        with_target(Result("closed_loop_compliant_realtime_factor", 60.0 / compiled_belt, "x",
+                           "closed_loop_realtime_factor", compiled / compiled_belt),
                     ">=", 1000.0),
     ]
 
