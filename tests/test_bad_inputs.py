@@ -73,7 +73,12 @@ def test_corpus_case(file, command, expect, estimator, tmp_path, capsys):
         assert expect in lines[0], lines[0]
     else:
         assert status == 0, (status, err)
-        assert err == "", err
+        if "warning" in expect:  # it runs, with one line that says what is wrong
+            lines = err.strip().splitlines()
+            assert len(lines) == 1 and lines[0].startswith("warning: "), lines
+            assert expect["warning"] in lines[0], lines[0]
+        else:
+            assert err == "", err
         assert expect["out"] in out, out
 
 

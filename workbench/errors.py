@@ -42,6 +42,11 @@ class StabilityWarning(WorkbenchWarning):
     RK4 stability bound)."""
 
 
+class PlausibilityWarning(WorkbenchWarning):
+    """A configuration that will run but is unlike any real antenna: most often a unit mistake
+    (g·m² typed as kg·m²)."""
+
+
 class UnusedSignalWarning(WorkbenchWarning):
     """A component's output that no stage reads and nothing scores (it is still logged)."""
 

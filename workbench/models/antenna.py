@@ -94,6 +94,7 @@ def build_plant(cfg) -> Plant:
     params, law = pack_params(J, a.damping_nms, a.coulomb_nm, T_static=a.static_friction_nm,
                               width=a.friction_width_rad_s, tau_max=tau_max, law=a.friction)
     _check_step(params[0], law, dt, cfg.rates.plant_hz)
+    _check_authority(params[0], a.inertia_kg_m2 is not None)
     if a.drive is not None:
         _check_back_emf(drive, params[0], dt, cfg.rates.plant_hz)
     if transmission is not None:
@@ -104,6 +105,37 @@ def build_plant(cfg) -> Plant:
                  a.base_coupling, np.radians(a.initial_deg),
                  pack_imbalance(a.body_mass_kg, a.body_com_m),
                  np.asarray(a.mount_position_m, dtype=float), drive, transmission)
+
+
+LEAST_ACCELERATION_DEG_S2 = 5.0
+"""Below this an axis's torque limit over its inertia is unlike any SOTM terminal: real ones
+manage 100–300 °/s², and a ship's roll of 25° at 8 s alone asks for 15 °/s²."""
+
+
+def _check_authority(params, given: bool) -> None:
+    """Warn when an axis cannot accelerate like an antenna (torque limit over inertia below
+    :data:`LEAST_ACCELERATION_DEG_S2`, or a torque limit at or below the Coulomb friction, so the
+    axis cannot move at all): the run goes on, and its verdict will say it never pointed."""
+    from workbench import AXES
+    from workbench.errors import PlausibilityWarning
+    from workbench.models.plant.siso import P_J, P_TC, P_TMAX
+
+    for a, name in enumerate(AXES):
+        J, tmax, tc = params[a, P_J], params[a, P_TMAX], params[a, P_TC]
+        if not np.isfinite(tmax):
+            continue
+        alpha = math.degrees(tmax / J)
+        if tmax <= tc:
+            warnings.warn(PlausibilityWarning(
+                f"antenna.torque_limit_nm: {tmax:g} N·m on {name} is not above its Coulomb "
+                f"friction ({tc:g} N·m): the axis cannot move"), stacklevel=3)
+        elif alpha < LEAST_ACCELERATION_DEG_S2:
+            hint = " (g·m² typed as kg·m²?)" if given else ""
+            warnings.warn(PlausibilityWarning(
+                f"antenna.inertia_kg_m2: {J:g} kg·m² on {name} with a torque limit of {tmax:g} N·m "
+                f"accelerates at most {alpha:.3g} °/s² — real terminals manage 100–300 °/s²; a "
+                f"unit mistake{hint}"), stacklevel=3)
+            break  # one line is enough to see it
 
 
 def _check_drive(drive, plant_hz) -> None:
