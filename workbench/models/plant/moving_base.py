@@ -336,11 +336,15 @@ def _friction_args(params, law, dt):
     return np.ascontiguousarray(np.stack([p[:, P_B], Tc, Ts, p[:, P_WIDTH], vband]))
 
 
-def simulate_multibody(model: MovingBaseModel, base: BaseMotion, tau, params, law, q0, qd0):
+def simulate_multibody(model: MovingBaseModel, base: BaseMotion, tau, params, law, q0, qd0, *,
+                       resync=None):
     """RK4 (the SISO model's integrator and step ``base.dt``) of the joints on the prescribed
     base; ``tau`` (steps, 3) held over each step and saturated as the SISO plant does;
     ``params`` the packed SISO axis parameters (friction, limits). Returns ``(q, qd)``, row
-    ``k`` the state at ``t = k·dt`` (row 0 the initial state)."""
+    ``k`` the state at ``t = k·dt`` (row 0 the initial state).
+
+    ``resync``: ``(every, q_ref, qd_ref)`` restarts the state from the reference rows every
+    ``every`` steps (open-loop prediction over a horizon instead of over the whole run)."""
     tau = np.asarray(tau, dtype=float)
     steps, h = tau.shape[0], base.dt
     if steps > base.steps:
@@ -355,7 +359,10 @@ def simulate_multibody(model: MovingBaseModel, base: BaseMotion, tau, params, la
     qpos, qvel, qacc = base.qpos, base.qvel, base.qacc
     evaluate, xaxis, xmat = model.evaluate, model.xaxis, model.xmat
 
+    every = resync[0] if resync is not None else 0
     for k in range(steps):
+        if every and k % every == 0:
+            q, v = np.array(resync[1][k], dtype=float), np.array(resync[2][k], dtype=float)
         u = u_all[k]
         i = 2 * k
         M, cg, g = evaluate(qpos[i], qvel[i], q, v)
