@@ -15,11 +15,9 @@ import pytest
 from scipy.integrate import solve_ivp
 
 from workbench.commands.main import main
-from workbench.models import kinematics as kin
-from workbench.models import vehicle as veh
+from workbench.models import kinematics as kin, vehicle as veh
 from workbench.models.antenna import build_plant
-from workbench.models.plant import moving_base as mb
-from workbench.models.plant import multibody
+from workbench.models.plant import moving_base as mb, multibody
 from workbench.models.plant.mechanism import Body, Mechanism
 from workbench.models.plant.siso import P_J
 from workbench.scenario import load_scenario

@@ -88,8 +88,7 @@ def run(scenario_path=None, duration: float | None = None, horizon: float | None
     bodies : workbench.models.plant.moving_base.Bodies, optional
         Measured bodies instead of the generic ones derived from the SISO inertias.
     """
-    from workbench.models import kinematics as kin
-    from workbench.models import vehicle as veh
+    from workbench.models import kinematics as kin, vehicle as veh
     from workbench.models.antenna import build_plant
     from workbench.models.plant import moving_base as mb
     from workbench.models.plant.siso import P_J

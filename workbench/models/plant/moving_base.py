@@ -45,7 +45,7 @@ from workbench.models.kinematics_nb import chain_frames
 from workbench.models.plant.friction import has_stiction
 from workbench.models.plant.imbalance import GRAVITY_M_S2, imbalance_torques
 from workbench.models.plant.multibody import _KILL_STEPS, _friction_kernel
-from workbench.models.plant.siso import P_B, P_J, P_TC, P_TS, P_TMAX, P_WIDTH, net_torque, step_axis
+from workbench.models.plant.siso import P_B, P_J, P_TC, P_TMAX, P_TS, P_WIDTH, net_torque, step_axis
 
 __all__ = ["Bodies", "Terms", "bodies_from_siso", "mjcf", "BaseMotion", "MovingBaseModel",
            "simulate_multibody", "simulate_siso"]
