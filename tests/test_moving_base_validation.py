@@ -242,3 +242,28 @@ def test_generic_bodies_are_rigid_bodies():
     j2 = plant.params[2, P_J]
     p = np.abs(bodies.products[2]).max()  # reflector: (1.6 − 1)·j·sin·cos between u and w
     assert p == pytest.approx(0.6 * j2 * math.sin(tilt) * math.cos(tilt), rel=1e-12)
+
+
+def test_the_imbalance_of_the_chain_is_the_siso_imbalance_torque_on_a_moving_base():
+    """At rest on the joints, under the ship's motion with a lever arm: the multibody model's
+    extra holding torque for off-axis masses (with gravity) is minus the SISO model's imbalance
+    torque (workbench.models.plant.imbalance, itself checked against MuJoCo at rest)."""
+    from workbench.models.plant.imbalance import imbalance_torques
+
+    plant = _plant("antenna.body_mass_kg=[4.0, 6.0, 20.0]", "antenna.mount_position_m=[1.0, -2.0, 8.0]",
+                   "antenna.body_com_m=[[0.01, 0.02, 0.0], [0.0, 0.02, -0.01], [0.003, 0.0, 0.05]]")
+    bodies = _bodies(plant)
+    base = _base({"profile": "ship", "speed_m_s": 7.0}, 400)
+    on, off = (mb.MovingBaseModel(plant.dh, bodies, mb.Terms(imbalance=i), plant.mount)
+               for i in (True, False))
+    rng = np.random.default_rng(5)
+    for i in rng.integers(0, 800, 6):
+        q = rng.uniform(-2, 2, 3)
+        h = []
+        for model in (on, off):
+            M, cg, _ = model.evaluate(base.qpos[i], base.qvel[i], q, np.zeros(3))
+            h.append(M[6:, :6] @ base.qacc[i] + cg[6:])
+        tau = imbalance_torques(plant.dh_array, q[0], q[1], q[2], base.rpy[i], base.qacc[i, :3],
+                                base.qvel[i, 3:], base.qacc[i, 3:], plant.mount, plant.imbalance)
+        assert np.abs(h[0] - h[1] + np.array(tau)).max() < 1e-12
+        assert np.abs(tau).max() > 0.1

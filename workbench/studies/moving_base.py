@@ -9,15 +9,18 @@
    several configurations: the *SISO-equivalent* one (every dropped term off), each dropped term
    switched on alone, and the full model.
 3. Joint angles and the boresight (world, through the same DH kinematics and vehicle attitude)
-   are compared: the headline is SISO − full multibody; the error budget is, per term, the
-   pointing difference that switching it on makes to the SISO-equivalent model, the dominant
-   term the largest. Whether the terms explain the full model's difference is measured by
-   superposition: the full model's boresight deviation from the SISO-equivalent against the
-   sum of the terms' deviations.
+   are compared: the headline is SISO − full multibody. The error budget switches the dropped
+   terms on one after the other in :data:`ORDER`, each on top of the ones before, so the steps
+   add up to the full model: a term's contribution is the pointing change its step makes, the
+   dominant term the largest (RMS). SISO − SISO-equivalent is the floor: the harness and the SISO
+   step's own discretisation.
 
 Why the closed loop's torque: the pose, the rates and the accelerations are those of the antenna
-tracking in that seaway. Open loop, small differences grow (nothing corrects them), so the
-figures are a sensitivity over the run, not the closed loop's pointing error.
+tracking in that seaway. Open loop, small differences grow (nothing corrects them): over a whole
+minute a torque difference of a few 0.01 N·m turns into tens of degrees, which says nothing about
+the terms any more. So the multibody models restart from the closed loop's state every
+``horizon`` seconds (default :data:`HORIZON_S`): the figures are open-loop prediction errors over
+that horizon, the disturbance the controller has to reject, not the closed loop's pointing error.
 """
 
 from __future__ import annotations
@@ -50,6 +53,14 @@ class MovingBase:
     q: dict
     boresight: dict
     figures: dict = field(default_factory=dict)
+
+
+def _shown(path: Path) -> str:
+    """``path`` relative to the working directory where it lies below it."""
+    try:
+        return str(path.resolve().relative_to(Path.cwd().resolve()))
+    except ValueError:
+        return str(path)
 
 
 def _angle_stats(a, b) -> dict:
@@ -148,7 +159,7 @@ def run(scenario_path=None, duration: float | None = None, horizon: float | None
     budget = {n: _angle_stats(bs[n], bs[prev]) for n, prev in zip(terms, steps_before, strict=True)}
     dq = q["siso"] - q["full"]
     figures = {
-        "scenario": str(path),
+        "scenario": _shown(path),
         "duration_s": steps * dt,
         "dt_s": dt,
         "steps": steps,

@@ -28,12 +28,18 @@ everything off the multibody model is the SISO model's continuous-time equation
 Friction is the SISO model's law, with the Karnopp stick band of
 :mod:`workbench.models.plant.multibody` for the stiction laws (the stuck axes are solved from
 the coupled equation above).
+
+:func:`simulate_siso` is the closed loop's own plant step outside the loop. It holds the base
+coupling ``J_i·z_i(q_k)·ᾱ_k`` over the step (the axis at the step's start, the step's mean base
+acceleration), which is first order in ``dt`` where the joint axes move (cross-level,
+elevation): the SISO-equivalent chain, evaluated at every RK4 stage, shows it
+(tests/test_moving_base_validation.py).
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 
 import mujoco
 import numba as nb
@@ -72,10 +78,8 @@ class Terms:
 
     @classmethod
     def all(cls) -> Terms:
+        """Every term on: the full multibody model."""
         return cls(True, True, True, True, True)
-
-    def only(self, name: str) -> Terms:
-        return replace(Terms(), **{name: True})
 
 
 TERM_NAMES = ("anisotropy", "products", "gyroscopic", "cross_axis", "imbalance")
