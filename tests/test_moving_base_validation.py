@@ -267,3 +267,36 @@ def test_the_imbalance_of_the_chain_is_the_siso_imbalance_torque_on_a_moving_bas
                                 base.qvel[i, 3:], base.qacc[i, 3:], plant.mount, plant.imbalance)
         assert np.abs(h[0] - h[1] + np.array(tau)).max() < 1e-12
         assert np.abs(tau).max() > 0.1
+
+
+def test_the_full_chain_on_a_moving_base_obeys_euler_about_the_axes_point():
+    """Newton–Euler in numpy, independent of MuJoCo: with balanced bodies every centre of mass
+    sits on the point where the three axes meet, so joint i's torque is z_i · Σ_{k≥i} dH_k/dt,
+    H_k = I_k ω_k the bodies' angular momenta (world; central differences along the multibody
+    trajectory). This checks every velocity term (the base's rate included) and the inertia."""
+    plant = _plant("antenna.coulomb_nm=[0.0, 0.0, 0.0]", "antenna.damping_nms=[0.0, 0.0, 0.0]",
+                   "antenna.friction='sign'")
+    bodies = _bodies(plant)
+    terms = mb.Terms(True, True, True, True, False)
+    profile = {"profile": "ship", "roll_period_s": 4.0}
+    steps, tau0 = 1000, np.array([0.4, -0.3, 0.2])
+    base = _base(profile, steps)
+    model = mb.MovingBaseModel(plant.dh, bodies, terms)
+    q, qd = mb.simulate_multibody(model, base, np.tile(tau0, (steps, 1)), plant.params,
+                                  plant.law, np.array([0.3, 0.2, 0.7]), np.array([0.5, -0.4, 0.6]))
+    s = veh.build(profile, np.random.default_rng(3)).sample(np.arange(steps + 1) * DT)
+    Rw = kin.rpy_matrix(s.rpy)
+    frames = kin.joint_frames(q, plant.dh)
+    z = np.einsum("nab,nkb->nka", Rw, frames[:, :3, :3, 2])  # joint axes, world
+    I = bodies.inertia(terms)
+    H = np.zeros((steps + 1, 3, 3))
+    omega = np.einsum("nab,nb->na", Rw, s.omega_body)
+    for k in range(3):
+        omega = omega + z[:, k] * qd[:, k:k + 1]
+        R = Rw @ frames[:, k + 1, :3, :3]
+        H[:, k] = np.einsum("nab,bc,ndc,nd->na", R, I[k], R, omega)
+    dH = (H[2:] - H[:-2]) / (2 * DT)
+    torque = np.stack([np.einsum("na,na->n", z[1:-1, i], dH[:, i:].sum(axis=1))
+                       for i in range(3)], axis=1)
+    assert np.abs(torque - tau0).max() < 1e-5
+    assert np.abs(qd).max() > 0.5
