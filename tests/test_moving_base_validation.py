@@ -202,6 +202,8 @@ def test_the_budget_of_a_ship_run_explains_the_full_model(short_ship):
     assert abs(fig["pointing_diff"]["rms_deg"] - full) <= fig["siso_equivalent_diff"]["rms_deg"]
     assert fig["dominant_term"] == max(rms, key=rms.get)
     assert fig["steps"] == 4000 and fig["horizon_s"] == 1.0
+    assert set(fig["torque_budget"]) == set(fig["budget"])
+    assert max(fig["torque_budget"]["imbalance"]["max_nm"]) < 1e-9
 
 
 def test_cli_json(capsys):
@@ -300,3 +302,8 @@ def test_the_full_chain_on_a_moving_base_obeys_euler_about_the_axes_point():
                        for i in range(3)], axis=1)
     assert np.abs(torque - tau0).max() < 1e-5
     assert np.abs(qd).max() > 0.5
+    # the model's inverse dynamics at those states (q̈ by the same central differences)
+    for n in (100, 500, 900):
+        qdd = (qd[n + 1] - qd[n - 1]) / (2 * DT)
+        tau = model.torque(base.qpos[2 * n], base.qvel[2 * n], base.qacc[2 * n], q[n], qd[n], qdd)
+        assert np.abs(tau - torque[n - 1]).max() < 1e-5

@@ -160,14 +160,18 @@ def format_moving_base(fig: dict) -> str:
         f"{fig['siso_equivalent_diff']['rms_deg']:.3g} deg, max "
         f"{fig['siso_equivalent_diff']['max_deg']:.3g} deg",
         "",
-        "error budget (each term switched on after the ones above it):",
-        f"{'term':<14}{'RMS [deg]':>12}{'max [deg]':>12}",
+        "error budget (each term switched on after the ones above it): pointing, and the torque",
+        "the term adds along the closed loop's trajectory (RMS per axis)",
+        f"{'term':<14}{'RMS [deg]':>12}{'max [deg]':>12}{'torque RMS [N·m] az, xl, el':>32}",
     ]
     for name, b in fig["budget"].items():
         mark = "  <- dominant" if name == fig["dominant_term"] else ""
-        lines.append(f"{name:<14}{b['rms_deg']:>12.4g}{b['max_deg']:>12.4g}{mark}")
+        nm = "  ".join(f"{x:.2e}" for x in fig["torque_budget"][name]["rms_nm"])
+        lines.append(f"{name:<14}{b['rms_deg']:>12.4g}{b['max_deg']:>12.4g}{nm:>32}{mark}")
+    applied = "  ".join(f"{x:.2e}" for x in fig["torque_rms_nm"])
     lines += [f"{'all (full)':<14}{fig['full_vs_equivalent']['rms_deg']:>12.4g}"
               f"{fig['full_vs_equivalent']['max_deg']:>12.4g}",
+              f"{'(applied torque)':<38}{applied:>32}",
               "", f"dominant dropped term: {fig['dominant_term']}",
               f"({'generic bodies from the SISO inertias' if fig['generic_bodies'] else 'given bodies'}"
               f"; {fig['seconds']:.1f} s)"]

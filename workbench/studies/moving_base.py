@@ -39,6 +39,9 @@ ORDER = ("cross_axis", "gyroscopic", "anisotropy", "products", "imbalance")
 channels first, then the bodies' properties, so that a property is measured through every channel
 that carries it (products of inertia act through the cross-axis and velocity terms alone)."""
 
+TORQUE_STRIDE = 10
+"""Steps between the samples of the torque budget."""
+
 HORIZON_S = 1.0
 """Default open-loop horizon [s] (see the module doc)."""
 
@@ -147,16 +150,29 @@ def run(scenario_path=None, duration: float | None = None, horizon: float | None
         configs[n] = mb.Terms(**on)
     every = steps if horizon is None else max(1, int(round(horizon / dt)))
     resync = (every, loop.q, loop.qd)
+    # the torque each configuration needs along the closed loop's own trajectory (q̈ by central
+    # differences), sampled every TORQUE_STRIDE steps
+    ks = np.arange(1, steps - 1, TORQUE_STRIDE)
+    qdd = (loop.qd[ks + 1] - loop.qd[ks - 1]) / (2.0 * dt)
+    torque = {}
     for name, tm in configs.items():
         model = mb.MovingBaseModel(plant.dh, bodies, tm, plant.mount)
         q[name] = mb.simulate_multibody(model, base, tau, plant.params, plant.law, q0, qd0,
                                         resync=resync)[0]
+        torque[name] = np.array([model.torque(base.qpos[2 * k], base.qvel[2 * k],
+                                              base.qacc[2 * k], loop.q[k], loop.qd[k], a)
+                                 for k, a in zip(ks, qdd, strict=True)])
     q["full"] = q[terms[-1]]
     bs = {name: kin.boresight(qq, rpy, plant.dh, plant.boresight) for name, qq in q.items()}
 
     ref = bs["siso_equivalent"]
     steps_before = ["siso_equivalent"] + terms[:-1]
     budget = {n: _angle_stats(bs[n], bs[prev]) for n, prev in zip(terms, steps_before, strict=True)}
+    torque_budget = {}
+    for n, prev in zip(terms, steps_before, strict=True):
+        d = torque[n] - torque[prev]
+        torque_budget[n] = {"rms_nm": np.sqrt(np.mean(d**2, axis=0)).tolist(),
+                            "max_nm": np.max(np.abs(d), axis=0).tolist()}
     dq = q["siso"] - q["full"]
     figures = {
         "scenario": _shown(path),
@@ -173,6 +189,8 @@ def run(scenario_path=None, duration: float | None = None, horizon: float | None
         "full_vs_equivalent": _angle_stats(bs["full"], ref),
         "budget": budget,
         "dominant_term": max(budget, key=lambda n: budget[n]["rms_deg"]),
+        "torque_budget": torque_budget,
+        "torque_rms_nm": np.sqrt(np.mean(tau**2, axis=0)).tolist(),
         "budget_order": terms,
         "generic_bodies": generic,
         "seconds": time.perf_counter() - wall0,

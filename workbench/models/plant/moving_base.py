@@ -251,15 +251,16 @@ class BaseMotion:
 
 
 @nb.njit(cache=True)
-def _stage(M, cg, g, qacc_b, xaxis, xmat, tau, v, gyro, cross, law, fr, t_kill, qdd):
-    """Joint accelerations ``qdd`` of one stage (the module doc's equation with its switches).
+def _effective(M, cg, g, qacc_b, xaxis, xmat, gyro, cross, Mjj, h):
+    """The joint rows ``Mjj q̈ + h`` of the module doc's equation with its switches.
 
     ``M``, ``cg``, ``g``: MuJoCo's 9×9 mass matrix, ``c + g`` and ``g`` (base dofs first);
     ``xaxis`` the joints' world axes (free joint first), ``xmat`` the vehicle's world rotation
-    (9); ``fr`` rows ``b, T_c, T_s, width, v_band`` per axis."""
-    Mjj = M[6:, 6:].copy()
-    h = cg[6:].copy()
+    (9). Writes ``Mjj`` (3×3) and ``h`` (3)."""
     for i in range(3):
+        h[i] = cg[6 + i]
+        for j in range(3):
+            Mjj[i, j] = M[6 + i, 6 + j]
         for c in range(6):
             h[i] += M[6 + i, c] * qacc_b[c]
         if not gyro:
@@ -278,6 +279,14 @@ def _stage(M, cg, g, qacc_b, xaxis, xmat, tau, v, gyro, cross, law, fr, t_kill, 
             for j in range(3):
                 if j != i:
                     Mjj[i, j] = 0.0
+
+
+@nb.njit(cache=True)
+def _stage(M, cg, g, qacc_b, xaxis, xmat, tau, v, gyro, cross, law, fr, t_kill, qdd):
+    """Joint accelerations ``qdd`` of one stage; ``fr`` rows ``b, T_c, T_s, width, v_band``."""
+    Mjj = np.empty((3, 3))
+    h = np.empty(3)
+    _effective(M, cg, g, qacc_b, xaxis, xmat, gyro, cross, Mjj, h)
     out = np.zeros(3)
     _friction_kernel(law, v, tau, np.zeros(3), Mjj, h, fr[0], fr[1], fr[2], fr[3], fr[4], t_kill,
                      out)
@@ -320,6 +329,15 @@ class MovingBaseModel:
             mujoco.mj_comVel(m, d)
             mujoco.mj_rne(m, d, 0, self.g)
         return self.M, self.cg, self.g
+
+    def torque(self, qpos_b, qvel_b, qacc_b, q, qd, qdd) -> np.ndarray:
+        """Inverse dynamics with this model's terms: ``Mjj q̈ + h`` [N·m] (3), the joint torque
+        that gives ``q̈`` at that state, friction aside."""
+        M, cg, g = self.evaluate(qpos_b, qvel_b, q, qd)
+        Mjj, h = np.empty((3, 3)), np.empty(3)
+        _effective(M, cg, g, np.ascontiguousarray(qacc_b, dtype=float), self.xaxis, self.xmat,
+                   self.terms.gyroscopic, self.terms.cross_axis, Mjj, h)
+        return Mjj @ np.asarray(qdd, dtype=float) + h
 
     def joint_axes(self) -> np.ndarray:
         """The joint axes (rows) in vehicle axes at the last :meth:`evaluate`."""
