@@ -202,7 +202,8 @@ def test_the_budget_of_a_ship_run_explains_the_full_model(short_ship):
     assert abs(fig["pointing_diff"]["rms_deg"] - full) <= fig["siso_equivalent_diff"]["rms_deg"]
     assert fig["dominant_term"] == max(rms, key=rms.get)
     assert fig["steps"] == 4000 and fig["horizon_s"] == 1.0
-    assert set(fig["torque_budget"]) == set(fig["budget"])
+    assert set(fig["torque_budget"]) == set(fig["budget"]) == set(fig["polarisation_budget"])
+    assert fig["dominant_torque_term"] in fig["budget"]
     assert max(fig["torque_budget"]["imbalance"]["max_nm"]) < 1e-9
 
 
@@ -212,7 +213,8 @@ def test_cli_json(capsys):
     fig = json.loads(capsys.readouterr().out)
     assert fig["horizon_s"] == 0.5 and fig["duration_s"] == 1.0
     assert fig["dominant_term"] in fig["budget"]
-    assert {"pointing_diff", "joint_rms_diff_rad", "siso_equivalent_diff", "seconds"} <= set(fig)
+    assert {"pointing_diff", "joint_rms_diff_rad", "siso_equivalent_diff", "seconds",
+            "polarisation_diff", "torque_budget", "dominant_polarisation_term"} <= set(fig)
 
 
 @pytest.mark.parametrize("argv, needle", [
@@ -307,3 +309,24 @@ def test_the_full_chain_on_a_moving_base_obeys_euler_about_the_axes_point():
         qdd = (qd[n + 1] - qd[n - 1]) / (2 * DT)
         tau = model.torque(base.qpos[2 * n], base.qvel[2 * n], base.qacc[2 * n], q[n], qd[n], qdd)
         assert np.abs(tau - torque[n - 1]).max() < 1e-5
+
+
+def test_the_turn_about_the_boresight_is_the_polarisation_angle():
+    """A pure turn of the dish about its boresight (from the DH chain: rotate the dish frame about
+    its z and solve the joint angles that give it) shows in the polarisation figure, not in the
+    pointing one."""
+    from scipy.optimize import least_squares
+
+    from workbench.studies.moving_base import _about_boresight
+
+    dh = kin.DHParams.paper()
+    q = np.array([[0.3, 0.2, 0.7]])
+    R = kin.fkine(q[0], dh)[:3, :3]
+    turn = math.radians(0.8)
+    target = R @ kin.rpy_matrix(np.array([0.0, 0.0, turn]))  # about the dish z (boresight)
+    sol = least_squares(lambda x: (kin.fkine(x, dh)[:3, :3] - target).ravel(), q[0], xtol=1e-15,
+                        ftol=1e-15, gtol=1e-15)
+    fig = _about_boresight(sol.x[None], q, dh, np.array([0.0, 0.0, 1.0]))
+    assert fig["rms_deg"] == pytest.approx(0.8, rel=1e-6)
+    b = kin.boresight(np.stack([q[0], sol.x]), np.zeros(3), dh)
+    assert kin.pointing_error(b[0], b[1]) < 1e-7

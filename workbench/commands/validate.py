@@ -152,7 +152,8 @@ def format_moving_base(fig: dict) -> str:
         f" deg; its plant replayed: max |dq| {fig['siso_replay_max_diff_rad']:.1e} rad",
         "",
         f"SISO - multibody (full) pointing difference: RMS {fig['pointing_diff']['rms_deg']:.4g} "
-        f"deg, max {fig['pointing_diff']['max_deg']:.4g} deg",
+        f"deg, max {fig['pointing_diff']['max_deg']:.4g} deg; about the boresight: RMS "
+        f"{fig['polarisation_diff']['rms_deg']:.4g} deg",
         "joint angle difference [rad]:  " + "  ".join(
             f"{a} RMS {r:.3e} max {m:.3e}" for a, r, m in
             zip(AXES, fig["joint_rms_diff_rad"], fig["joint_max_diff_rad"], strict=True)),
@@ -160,19 +161,24 @@ def format_moving_base(fig: dict) -> str:
         f"{fig['siso_equivalent_diff']['rms_deg']:.3g} deg, max "
         f"{fig['siso_equivalent_diff']['max_deg']:.3g} deg",
         "",
-        "error budget (each term switched on after the ones above it): pointing, and the torque",
-        "the term adds along the closed loop's trajectory (RMS per axis)",
-        f"{'term':<14}{'RMS [deg]':>12}{'max [deg]':>12}{'torque RMS [N·m] az, xl, el':>32}",
+        "error budget, each term switched on after the ones above it: the pointing change, the",
+        "dish's turn about its boresight (polarisation) and the torque the term adds along the",
+        "closed loop's trajectory",
+        f"{'':<14}{'pointing [deg]':>20}{'about boresight':>18}{'torque RMS [N·m]':>30}",
+        f"{'term':<14}{'RMS':>10}{'max':>10}{'RMS [deg]':>18}{'az, xl, el':>30}",
     ]
     for name, b in fig["budget"].items():
         mark = "  <- dominant" if name == fig["dominant_term"] else ""
         nm = "  ".join(f"{x:.2e}" for x in fig["torque_budget"][name]["rms_nm"])
-        lines.append(f"{name:<14}{b['rms_deg']:>12.4g}{b['max_deg']:>12.4g}{nm:>32}{mark}")
+        lines.append(f"{name:<14}{b['rms_deg']:>10.3g}{b['max_deg']:>10.3g}"
+                     f"{fig['polarisation_budget'][name]['rms_deg']:>18.3g}{nm:>30}{mark}")
     applied = "  ".join(f"{x:.2e}" for x in fig["torque_rms_nm"])
-    lines += [f"{'all (full)':<14}{fig['full_vs_equivalent']['rms_deg']:>12.4g}"
-              f"{fig['full_vs_equivalent']['max_deg']:>12.4g}",
-              f"{'(applied torque)':<38}{applied:>32}",
-              "", f"dominant dropped term: {fig['dominant_term']}",
+    lines += [f"{'all (full)':<14}{fig['full_vs_equivalent']['rms_deg']:>10.3g}"
+              f"{fig['full_vs_equivalent']['max_deg']:>10.3g}",
+              f"{'(applied torque)':<52}{applied:>30}",
+              "", f"dominant dropped term: {fig['dominant_term']} (pointing); "
+              f"{fig['dominant_polarisation_term']} about the boresight, "
+              f"{fig['dominant_torque_term']} in torque",
               f"({'generic bodies from the SISO inertias' if fig['generic_bodies'] else 'given bodies'}"
               f"; {fig['seconds']:.1f} s)"]
     return "\n".join(lines)

@@ -73,6 +73,20 @@ def _angle_stats(a, b) -> dict:
     return {"rms_deg": float(np.sqrt(np.mean(e**2))), "max_deg": float(np.max(e))}
 
 
+def _about_boresight(qa, qb, dh, boresight) -> dict:
+    """The dish's turn about its boresight between two joint histories (the polarisation angle
+    a pointing comparison does not see): the rotation ``R_b^T·R_a`` (dish frame, the vehicle
+    attitude cancels) as a rotation vector, projected on the boresight."""
+    from scipy.spatial.transform import Rotation
+
+    from workbench.models import kinematics as kin
+
+    Ra, Rb = kin.fkine(qa, dh)[:, :3, :3], kin.fkine(qb, dh)[:, :3, :3]
+    turn = np.degrees(np.abs(Rotation.from_matrix(np.swapaxes(Rb, -1, -2) @ Ra).as_rotvec()
+                             @ boresight))
+    return {"rms_deg": float(np.sqrt(np.mean(turn**2))), "max_deg": float(np.max(turn))}
+
+
 def closed_loop_torque(scenario):
     """Run ``scenario`` in closed loop, recording every plant step; returns the result."""
     from workbench.sim import simulate
@@ -168,6 +182,8 @@ def run(scenario_path=None, duration: float | None = None, horizon: float | None
     ref = bs["siso_equivalent"]
     steps_before = ["siso_equivalent"] + terms[:-1]
     budget = {n: _angle_stats(bs[n], bs[prev]) for n, prev in zip(terms, steps_before, strict=True)}
+    polarisation = {n: _about_boresight(q[n], q[prev], plant.dh, plant.boresight)
+                    for n, prev in zip(terms, steps_before, strict=True)}
     torque_budget = {}
     for n, prev in zip(terms, steps_before, strict=True):
         d = torque[n] - torque[prev]
@@ -189,6 +205,11 @@ def run(scenario_path=None, duration: float | None = None, horizon: float | None
         "full_vs_equivalent": _angle_stats(bs["full"], ref),
         "budget": budget,
         "dominant_term": max(budget, key=lambda n: budget[n]["rms_deg"]),
+        "dominant_polarisation_term": max(polarisation, key=lambda n: polarisation[n]["rms_deg"]),
+        "dominant_torque_term": max(torque_budget,
+                                    key=lambda n: np.linalg.norm(torque_budget[n]["rms_nm"])),
+        "polarisation_budget": polarisation,
+        "polarisation_diff": _about_boresight(q["siso"], q["full"], plant.dh, plant.boresight),
         "torque_budget": torque_budget,
         "torque_rms_nm": np.sqrt(np.mean(tau**2, axis=0)).tolist(),
         "budget_order": terms,
