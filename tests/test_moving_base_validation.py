@@ -53,7 +53,7 @@ def test_mujoco_chain_is_the_dh_chain_and_its_isotropic_form_the_siso_axes():
             qpos_b = np.r_[rng.normal(size=3), mb.rpy_quat(rpy)]
             R = model.dish_rotation(qpos_b, q)
             assert np.abs(R - kin.total_transform(q, rpy, plant.dh)[:3, :3]).max() < 1e-13
-            M, _, _ = model.evaluate(qpos_b, np.zeros(6), q, np.zeros(3))
+            M, _, _, _ = model.evaluate(qpos_b, np.zeros(6), q, np.zeros(3))
             z = kin.joint_frames(q, plant.dh)[:3, :3, 2]  # z of frames 0, 1, 2: the joint axes
             assert np.abs(model.joint_axes() - z).max() < 1e-13
             if terms == mb.Terms():
@@ -263,10 +263,8 @@ def test_the_imbalance_of_the_chain_is_the_siso_imbalance_torque_on_a_moving_bas
     rng = np.random.default_rng(5)
     for i in rng.integers(0, 800, 6):
         q = rng.uniform(-2, 2, 3)
-        h = []
-        for model in (on, off):
-            M, cg, _ = model.evaluate(base.qpos[i], base.qvel[i], q, np.zeros(3))
-            h.append(M[6:, :6] @ base.qacc[i] + cg[6:])
+        h = [model.torque(base.qpos[i], base.qvel[i], base.qacc[i], q, np.zeros(3), np.zeros(3))
+             for model in (on, off)]
         tau = imbalance_torques(plant.dh_array, q[0], q[1], q[2], base.rpy[i], base.qacc[i, :3],
                                 base.qvel[i, 3:], base.qacc[i, 3:], plant.mount, plant.imbalance)
         assert np.abs(h[0] - h[1] + np.array(tau)).max() < 1e-12

@@ -21,8 +21,9 @@ the SISO inertias (``J_0 − J_1``, ``J_1 − J_2``, ``J_2``), so that the isotr
 and the products of inertia are what a real assembly adds. The velocity terms (gyroscopic,
 Coriolis, centrifugal: ``c``) and the cross-axis coupling (the off-diagonal ``M_ij q̈_j`` and the
 base's angular acceleration acting off the joint axis, ``M_jb,ang α − M_ii z_i·α``) are switched
-in the equation above; the imbalance (off-axis centres of mass with gravity) in the model. With
-everything off the multibody model is the SISO model's continuous-time equation
+in the equation above, on the balanced chain. The imbalance (off-axis centres of mass with
+gravity) is an imbalanced twin of the chain: everything it adds to ``M`` and to the bias is the
+imbalance term, added whole. With everything off the multibody model is the SISO model's continuous-time equation
 ``J_i (q̈_i + z_i·α) = τ_i − b q̇_i − f_i``, computed by MuJoCo (the harness test).
 
 Friction is the SISO model's law, with the Karnopp stick band of
@@ -251,20 +252,20 @@ class BaseMotion:
 
 
 @nb.njit(cache=True)
-def _effective(M, cg, g, qacc_b, xaxis, xmat, gyro, cross, Mjj, h):
+def _effective(M, cg, dM, dcg, qacc_b, xaxis, xmat, gyro, cross, Mjj, h):
     """The joint rows ``Mjj q̈ + h`` of the module doc's equation with its switches.
 
-    ``M``, ``cg``, ``g``: MuJoCo's 9×9 mass matrix, ``c + g`` and ``g`` (base dofs first);
-    ``xaxis`` the joints' world axes (free joint first), ``xmat`` the vehicle's world rotation
-    (9). Writes ``Mjj`` (3×3) and ``h`` (3)."""
+    ``M``, ``cg``: MuJoCo's 9×9 mass matrix and bias ``c`` (base dofs first) of the balanced
+    chain, the switches applied to them; ``dM``, ``dcg``: what the imbalance adds (the imbalanced
+    twin minus the balanced chain, gravity in its bias), added whole; ``xaxis`` the joints' world
+    axes (free joint first), ``xmat`` the vehicle's world rotation (9). Writes ``Mjj`` (3×3) and
+    ``h`` (3)."""
     for i in range(3):
-        h[i] = cg[6 + i]
+        h[i] = cg[6 + i] if gyro else 0.0
         for j in range(3):
             Mjj[i, j] = M[6 + i, 6 + j]
         for c in range(6):
             h[i] += M[6 + i, c] * qacc_b[c]
-        if not gyro:
-            h[i] -= cg[6 + i] - g[6 + i]
     if not cross:
         for i in range(3):
             ang = 0.0
@@ -279,14 +280,20 @@ def _effective(M, cg, g, qacc_b, xaxis, xmat, gyro, cross, Mjj, h):
             for j in range(3):
                 if j != i:
                     Mjj[i, j] = 0.0
+    for i in range(3):
+        h[i] += dcg[6 + i]
+        for c in range(6):
+            h[i] += dM[6 + i, c] * qacc_b[c]
+        for j in range(3):
+            Mjj[i, j] += dM[6 + i, 6 + j]
 
 
 @nb.njit(cache=True)
-def _stage(M, cg, g, qacc_b, xaxis, xmat, tau, v, gyro, cross, law, fr, t_kill, qdd):
+def _stage(M, cg, dM, dcg, qacc_b, xaxis, xmat, tau, v, gyro, cross, law, fr, t_kill, qdd):
     """Joint accelerations ``qdd`` of one stage; ``fr`` rows ``b, T_c, T_s, width, v_band``."""
     Mjj = np.empty((3, 3))
     h = np.empty(3)
-    _effective(M, cg, g, qacc_b, xaxis, xmat, gyro, cross, Mjj, h)
+    _effective(M, cg, dM, dcg, qacc_b, xaxis, xmat, gyro, cross, Mjj, h)
     out = np.zeros(3)
     _friction_kernel(law, v, tau, np.zeros(3), Mjj, h, fr[0], fr[1], fr[2], fr[3], fr[4], t_kill,
                      out)
@@ -296,25 +303,18 @@ def _stage(M, cg, g, qacc_b, xaxis, xmat, tau, v, gyro, cross, law, fr, t_kill, 
     qdd[:] = np.linalg.solve(Mjj, rhs)
 
 
-class MovingBaseModel:
-    """One compiled MuJoCo model of :func:`mjcf` and its stage evaluation."""
+class _Chain:
+    """One compiled MuJoCo model and the views of its data the evaluation uses."""
 
-    def __init__(self, dh, bodies: Bodies, terms: Terms, mount=(0.0, 0.0, 0.0)):
-        self.terms = terms
-        self.model = mujoco.MjModel.from_xml_string(mjcf(dh, bodies, terms, mount))
+    def __init__(self, xml: str):
+        self.model = mujoco.MjModel.from_xml_string(xml)
         self.data = d = mujoco.MjData(self.model)
-        self.M = np.zeros((9, 9))
-        self.cg, self.g = np.zeros(9), np.zeros(9)
-        self.dish = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_SITE, "dish")
-        vehicle = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_BODY, "vehicle")
+        self.M, self.cg = np.zeros((9, 9)), np.zeros(9)
         # Views into MjData's fixed buffers, fetched once (attribute access costs per call).
         self.qpos, self.qvel, self.xaxis = d.qpos, d.qvel, d.xaxis
-        self.xmat = d.xmat[vehicle]
-        self._needs_g = terms.imbalance and not terms.gyroscopic
+        self.xmat = d.xmat[mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_BODY, "vehicle")]
 
     def evaluate(self, qpos_b, qvel_b, q, qd):
-        """MuJoCo's ``M`` (9×9), ``c + g`` and ``g`` (9 each; ``g`` only when the model needs
-        it apart) at the base state and the joint state; arrays owned by the model."""
         m, d = self.model, self.data
         self.qpos[:7], self.qpos[7:] = qpos_b, q
         self.qvel[:6], self.qvel[6:] = qvel_b, qd
@@ -324,19 +324,47 @@ class MovingBaseModel:
         mujoco.mj_comVel(m, d)
         mujoco.mj_rne(m, d, 0, self.cg)
         mujoco.mj_fullM(m, d, self.M)
-        if self._needs_g:
-            self.qvel[:] = 0.0
-            mujoco.mj_comVel(m, d)
-            mujoco.mj_rne(m, d, 0, self.g)
-        return self.M, self.cg, self.g
+
+
+class MovingBaseModel:
+    """The MuJoCo chain of :func:`mjcf` with the terms ``terms``, and its stage evaluation.
+
+    The switches act on the balanced chain (no gravity). With the imbalance on, an imbalanced
+    twin (off-axis centres of mass, gravity) is evaluated too, and everything it adds — the
+    masses' share of the mass matrix, of the base reaction and of the velocity terms, gravity —
+    is the imbalance term, added whole whatever the other switches.
+    """
+
+    def __init__(self, dh, bodies: Bodies, terms: Terms, mount=(0.0, 0.0, 0.0)):
+        self.terms = terms
+        balanced = Terms(terms.anisotropy, terms.products, terms.gyroscopic, terms.cross_axis)
+        self.chain = _Chain(mjcf(dh, bodies, balanced, mount))
+        self.twin = _Chain(mjcf(dh, bodies, terms, mount)) if terms.imbalance else None
+        self.model, self.data = self.chain.model, self.chain.data
+        self.dM, self.dcg = np.zeros((9, 9)), np.zeros(9)
+        self.dish = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_SITE, "dish")
+        self.xaxis, self.xmat = self.chain.xaxis, self.chain.xmat
+
+    def evaluate(self, qpos_b, qvel_b, q, qd):
+        """MuJoCo's ``M`` (9×9) and bias ``c`` (9) of the balanced chain, and what the imbalance
+        adds to them (zeros without it) at the base state and the joint state; arrays owned by
+        the model."""
+        c = self.chain
+        c.evaluate(qpos_b, qvel_b, q, qd)
+        if self.twin is not None:
+            t = self.twin
+            t.evaluate(qpos_b, qvel_b, q, qd)
+            np.subtract(t.M, c.M, out=self.dM)
+            np.subtract(t.cg, c.cg, out=self.dcg)
+        return c.M, c.cg, self.dM, self.dcg
 
     def torque(self, qpos_b, qvel_b, qacc_b, q, qd, qdd) -> np.ndarray:
         """Inverse dynamics with this model's terms: ``Mjj q̈ + h`` [N·m] (3), the joint torque
         that gives ``q̈`` at that state, friction aside."""
-        M, cg, g = self.evaluate(qpos_b, qvel_b, q, qd)
+        M, cg, dM, dcg = self.evaluate(qpos_b, qvel_b, q, qd)
         Mjj, h = np.empty((3, 3)), np.empty(3)
-        _effective(M, cg, g, np.ascontiguousarray(qacc_b, dtype=float), self.xaxis, self.xmat,
-                   self.terms.gyroscopic, self.terms.cross_axis, Mjj, h)
+        _effective(M, cg, dM, dcg, np.ascontiguousarray(qacc_b, dtype=float), self.xaxis,
+                   self.xmat, self.terms.gyroscopic, self.terms.cross_axis, Mjj, h)
         return Mjj @ np.asarray(qdd, dtype=float) + h
 
     def joint_axes(self) -> np.ndarray:
@@ -387,17 +415,17 @@ def simulate_multibody(model: MovingBaseModel, base: BaseMotion, tau, params, la
             q, v = np.array(resync[1][k], dtype=float), np.array(resync[2][k], dtype=float)
         u = u_all[k]
         i = 2 * k
-        M, cg, g = evaluate(qpos[i], qvel[i], q, v)
-        _stage(M, cg, g, qacc[i], xaxis, xmat, u, v, gyro, cross, law, fr, t_kill, a1)
+        M, cg, dM, dcg = evaluate(qpos[i], qvel[i], q, v)
+        _stage(M, cg, dM, dcg, qacc[i], xaxis, xmat, u, v, gyro, cross, law, fr, t_kill, a1)
         v2 = v + 0.5 * h * a1
-        M, cg, g = evaluate(qpos[i + 1], qvel[i + 1], q + 0.5 * h * v, v2)
-        _stage(M, cg, g, qacc[i + 1], xaxis, xmat, u, v2, gyro, cross, law, fr, t_kill, a2)
+        M, cg, dM, dcg = evaluate(qpos[i + 1], qvel[i + 1], q + 0.5 * h * v, v2)
+        _stage(M, cg, dM, dcg, qacc[i + 1], xaxis, xmat, u, v2, gyro, cross, law, fr, t_kill, a2)
         v3 = v + 0.5 * h * a2
-        M, cg, g = evaluate(qpos[i + 1], qvel[i + 1], q + 0.5 * h * v2, v3)
-        _stage(M, cg, g, qacc[i + 1], xaxis, xmat, u, v3, gyro, cross, law, fr, t_kill, a3)
+        M, cg, dM, dcg = evaluate(qpos[i + 1], qvel[i + 1], q + 0.5 * h * v2, v3)
+        _stage(M, cg, dM, dcg, qacc[i + 1], xaxis, xmat, u, v3, gyro, cross, law, fr, t_kill, a3)
         v4 = v + h * a3
-        M, cg, g = evaluate(qpos[i + 2], qvel[i + 2], q + h * v3, v4)
-        _stage(M, cg, g, qacc[i + 2], xaxis, xmat, u, v4, gyro, cross, law, fr, t_kill, a4)
+        M, cg, dM, dcg = evaluate(qpos[i + 2], qvel[i + 2], q + h * v3, v4)
+        _stage(M, cg, dM, dcg, qacc[i + 2], xaxis, xmat, u, v4, gyro, cross, law, fr, t_kill, a4)
         q = q + h / 6.0 * (v + 2.0 * v2 + 2.0 * v3 + v4)
         v = v + h / 6.0 * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
         q_out[k + 1], v_out[k + 1] = q, v
