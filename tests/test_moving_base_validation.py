@@ -328,3 +328,16 @@ def test_the_turn_about_the_boresight_is_the_polarisation_angle():
     assert fig["rms_deg"] == pytest.approx(0.8, rel=1e-6)
     b = kin.boresight(np.stack([q[0], sol.x]), np.zeros(3), dh)
     assert kin.pointing_error(b[0], b[1]) < 1e-7
+
+
+def test_an_imbalanced_scenario_keeps_its_imbalance_in_the_siso_equivalent():
+    """With an imbalance configured the SISO plant models it (point masses on a mast): it is no
+    dropped term, and the SISO-equivalent chain (with its imbalanced twin) still agrees."""
+    from workbench.studies import moving_base as mbv
+
+    fig = mbv.run(SHIP, duration=2.0, sets=[
+        "antenna.body_mass_kg=[5.0, 8.0, 20.0]", "antenna.mount_position_m=[0.0, 0.0, 10.0]",
+        "antenna.body_com_m=[[0.0, 0.0, 0.0], [0.0, 0.002, 0.0], [0.0, 0.0, 0.003]]"]).figures
+    assert "imbalance" not in fig["budget"]
+    assert fig["siso_replay_max_diff_rad"] < 1e-12
+    assert fig["siso_equivalent_diff"]["rms_deg"] < 0.05 * fig["full_vs_equivalent"]["rms_deg"]
