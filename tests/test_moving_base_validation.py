@@ -341,3 +341,22 @@ def test_an_imbalanced_scenario_keeps_its_imbalance_in_the_siso_equivalent():
     assert "imbalance" not in fig["budget"]
     assert fig["siso_replay_max_diff_rad"] < 1e-12
     assert fig["siso_equivalent_diff"]["rms_deg"] < 0.05 * fig["full_vs_equivalent"]["rms_deg"]
+
+
+def test_measured_tensors_split_into_the_isotropic_chain_anisotropy_and_products():
+    plant = _plant()
+    J = plant.params[:, P_J]
+    rng = np.random.default_rng(8)
+    A = rng.normal(size=(3, 3, 3)) * 0.02
+    tensors = np.array([j * np.eye(3) + a @ a.T for j, a in zip((0.45, 0.2, 0.25), A, strict=True)])
+    b = mb.bodies_from_tensors(J, plant.dh, tensors)
+    assert np.abs(b.inertia(mb.Terms.all()) - tensors).max() < 1e-15
+    assert np.abs(b.isotropic - np.array([0.45, 0.2, 0.25])[:, None, None] * np.eye(3)).max() < 1e-15
+    # the own joint axis u = (0, sin α, cos α) carries no products with the other axes
+    for k in range(3):
+        u = np.array([0.0, math.sin(plant.dh.alpha[k]), math.cos(plant.dh.alpha[k])])
+        assert abs(u @ b.products[k] @ u) < 1e-15
+        assert abs(u @ b.anisotropy[k] @ u - (u @ tensors[k] @ u - b.isotropic[k, 0, 0])) < 1e-15
+    generic = _bodies(plant)
+    again = mb.bodies_from_tensors(J, plant.dh, generic.inertia(mb.Terms.all()))
+    assert np.abs(again.products - generic.products).max() < 1e-15

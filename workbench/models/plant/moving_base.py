@@ -54,7 +54,7 @@ from workbench.models.plant.imbalance import GRAVITY_M_S2, imbalance_torques
 from workbench.models.plant.multibody import _KILL_STEPS, _friction_kernel
 from workbench.models.plant.siso import P_B, P_J, P_TC, P_TMAX, P_TS, P_WIDTH, net_torque, step_axis
 
-__all__ = ["Bodies", "Terms", "bodies_from_siso", "mjcf", "BaseMotion", "MovingBaseModel",
+__all__ = ["Bodies", "Terms", "bodies_from_siso", "bodies_from_tensors", "mjcf", "BaseMotion", "MovingBaseModel",
            "simulate_multibody", "simulate_siso"]
 
 TILT_DEG = 3.0
@@ -120,30 +120,51 @@ def _axis_frame(alpha: float, body: int) -> np.ndarray:
     return np.column_stack([u, np.cross(w, u), w])
 
 
-def bodies_from_siso(J, dh, mass=None, com=None, tilt_deg: float = TILT_DEG) -> Bodies:
-    """Generic bodies whose isotropic chain is the SISO model with inertias ``J`` (see
-    :data:`SHAPES`, :data:`TILT_DEG`); ``mass``, ``com``: the imbalance (antenna config)."""
+def _increments(J) -> np.ndarray:
     J = np.asarray(J, dtype=float)
-    j = np.array([J[0] - J[1], J[1] - J[2], J[2]])
-    if not (J.shape == (3,) and np.all(j > 0)):
+    j = np.array([J[0] - J[1], J[1] - J[2], J[2]]) if J.shape == (3,) else np.zeros(3)
+    if not np.all(j > 0):
         raise ParameterError(f"antenna.inertia_kg_m2: the multibody chain needs J_azimuth > "
                              f"J_cross_level > J_elevation > 0 (each axis carries the ones after "
                              f"it), got {J.tolist()}")
+    return j
+
+
+def bodies_from_tensors(J, dh, inertia, mass=None, com=None) -> Bodies:
+    """Bodies of given (e.g. measured) tensors ``inertia`` (3, 3, 3), each about its centre of
+    mass in its link frame, split against the isotropic chain of the SISO inertias ``J``: in the
+    body's axis frame (its own joint axis first) the diagonal beyond ``j·E`` is the anisotropy,
+    the off-diagonal the products of inertia. ``mass``, ``com``: the imbalance (antenna config);
+    a massless body gets 1 kg at its joint origin, which loads no axis (MuJoCo needs a mass)."""
+    j = _increments(J)
+    inertia = np.asarray(inertia, dtype=float)
+    if inertia.shape != (3, 3, 3) or not np.all(np.isfinite(inertia)):
+        raise ParameterError(f"inertia: expected three finite 3×3 tensors, got shape "
+                             f"{inertia.shape}")
     iso, aniso, prod = (np.zeros((3, 3, 3)) for _ in range(3))
-    c, s = math.cos(math.radians(tilt_deg)), math.sin(math.radians(tilt_deg))
-    tilt = np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])  # u towards w, about v
     for k in range(3):
         F = _axis_frame(float(dh.alpha[k]), k)
-        full = tilt @ np.diag(j[k] * np.asarray(SHAPES[k])) @ tilt.T  # in (u, v, w)
+        full = F.T @ inertia[k] @ F  # in (u, v, w)
         iso[k] = j[k] * np.eye(3)
         aniso[k] = F @ (np.diag(np.diag(full)) - j[k] * np.eye(3)) @ F.T
         prod[k] = F @ (full - np.diag(np.diag(full))) @ F.T
     m = np.ones(3) if mass is None else np.asarray(mass, dtype=float)
     r = np.zeros((3, 3)) if com is None else np.asarray(com, dtype=float).reshape(3, 3)
     r = np.where((m > 0)[:, None], r, 0.0)
-    # A massless body of the imbalance config still needs a mass in MuJoCo: 1 kg at the joint
-    # origin (on every axis it rides on) loads no axis.
     return Bodies(iso, aniso, prod, np.where(m > 0, m, 1.0), r)
+
+
+def bodies_from_siso(J, dh, mass=None, com=None, tilt_deg: float = TILT_DEG) -> Bodies:
+    """Generic bodies whose isotropic chain is the SISO model with inertias ``J`` (see
+    :data:`SHAPES`, :data:`TILT_DEG`); ``mass``, ``com``: the imbalance (antenna config)."""
+    j = _increments(J)
+    c, s = math.cos(math.radians(tilt_deg)), math.sin(math.radians(tilt_deg))
+    tilt = np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])  # u towards w, about v
+    inertia = np.empty((3, 3, 3))
+    for k in range(3):
+        F = _axis_frame(float(dh.alpha[k]), k)
+        inertia[k] = F @ tilt @ np.diag(j[k] * np.asarray(SHAPES[k])) @ tilt.T @ F.T
+    return bodies_from_tensors(J, dh, inertia, mass, com)
 
 
 def _quat(R) -> np.ndarray:
