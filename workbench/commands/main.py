@@ -18,7 +18,9 @@ scenario or a log never selects code to import.
 from __future__ import annotations
 
 import argparse
+import os
 import sys
+from pathlib import Path
 
 from workbench import __version__
 from workbench.commands import (
@@ -112,6 +114,17 @@ def main(argv=None) -> int:
     except BrokenPipeError:  # e.g. `workbench run … | head`: the reader left, not an error
         sys.stderr.close()
         return 0
+    except Exception as exc:  # noqa: BLE001 - a bug, or a failure in a component's own code
+        if os.environ.get("WORKBENCH_DEBUG"):
+            raise
+        where = exc.__traceback__
+        while where is not None and where.tb_next is not None:
+            where = where.tb_next
+        at = f" (at {Path(where.tb_frame.f_code.co_filename).name}:{where.tb_lineno})" \
+            if where is not None else ""
+        print(f"error: {type(exc).__name__}: {exc}{at}; WORKBENCH_DEBUG=1 shows the traceback",
+              file=sys.stderr)
+        return 1
     finally:
         warnings.showwarning = _show
     return 0 if status is None else int(status)
