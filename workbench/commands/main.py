@@ -114,7 +114,7 @@ def main(argv=None) -> int:
     except BrokenPipeError:  # e.g. `workbench run … | head`: the reader left, not an error
         sys.stderr.close()
         return 0
-    except Exception as exc:  # noqa: BLE001 - a bug, or a failure in a component's own code
+    except Exception as exc:  # a bug, or a failure in a component's own code
         if os.environ.get("WORKBENCH_DEBUG"):
             raise
         where = exc.__traceback__
