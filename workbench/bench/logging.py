@@ -96,7 +96,7 @@ def _bench_logging(ctx: Context) -> list[Result]:
     data = tomllib.loads(shipped("ship_tracking").read_text())
     data["duration_s"] = 60.0
     open_loop = {k: v for k, v in data.items()
-                 if k not in ("sensors", "estimator", "tracking", "controller")}
+                 if k not in ("sensors", "estimator", "estimators", "tracking", "controller")}
     open_loop["antenna"] = dict(data["antenna"], start_on_target=True)
     reps = 2 if ctx.quick else 5
     results = []
