@@ -29,8 +29,7 @@ from workbench.scoring.orientation import error_angles, error_quaternion, orient
 
 G = 9.80665
 DEG = np.pi / 180
-REAL = Path(__file__).resolve().parents[2] / "shared" / "data" / \
-    "imu-slow-rotation-with-breaks.csv.gz"
+REAL = Path(__file__).resolve().parent / "data" / "imu-slow-rotation-with-breaks.csv.gz"
 
 
 # ----------------------------------------------------------------------------------------------
@@ -281,10 +280,9 @@ def test_acceleration_bursts_are_rejected():
 
 
 # ----------------------------------------------------------------------------------------------
-# the real recording (BROAD trial 05, CC BY 4.0; see ../shared/data/README.md)
+# the real recording (BROAD trial 05, CC BY 4.0; see tests/data/README.md)
 
 
-@pytest.mark.skipif(not REAL.exists(), reason="shared recording not present")
 def test_real_recording_beats_madgwick(record_property):
     rec = read_imu_csv(REAL)
     assert rec.q_ref is not None and rec.valid is not None

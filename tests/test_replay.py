@@ -132,11 +132,8 @@ def test_a_log_without_sensors_is_refused(tmp_path):
         replay_run_log(log, ["kalman"])
 
 
-def test_the_shared_real_recording_replays(capsys):
-    data = Path(__file__).resolve().parents[2] / "shared" / "data" / \
-        "imu-slow-rotation-with-breaks.csv.gz"
-    if not data.exists():
-        pytest.skip(f"{data} not present")
+def test_the_real_recording_replays(capsys):
+    data = Path(__file__).resolve().parent / "data" / "imu-slow-rotation-with-breaks.csv.gz"
     assert main(["replay", str(data), "--estimator", "attitude-ekf", "--json"]) == 0
     fig = json.loads(capsys.readouterr().out)["estimators"]["attitude-ekf"]
     assert fig["inclination_rmse_deg"] < 0.55  # better than Madgwick's published figure
