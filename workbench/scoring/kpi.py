@@ -13,23 +13,11 @@ Phases of a run
 it is a tracking loss, and it is scored. *Tracking* is everything from ``t_a`` on. A run that
 never acquires has no acquisition to discount: its tracking phase is the whole run.
 
-Keys of :func:`run_kpis`
-------------------------
-=================================== ===========================================================
-``acquisition_time_s``              lock confirmed: ``t_a`` + hold [s] (``None``: never acquired)
-``pointing_error_rms_deg``          RMS error over the tracking phase [deg]
-``pointing_error_p95_deg``          95th percentile, tracking phase [deg]
-``pointing_error_max_deg``          maximum, tracking phase [deg]
-``time_within_0_2deg_fraction``     fraction of tracking samples with error ≤ 0.2°
-``pointing_error_*_all_deg``,       the same over the whole run (acquisition included)
-``time_within_0_2deg_all_fraction``
-``torque_rms|peak_<axis>_nm``       per axis [N·m]
-``saturation_<axis>_fraction``      fraction of samples at the torque limit (limited axes only)
-``<slot>_<group>_rmse|max|bias_…``  estimate − truth statistics (:func:`estimate_kpis`)
-``tx_fraction``, ``muted_fraction`` time fractions of the terminal's transmit state
-``mute_count``                      transmit → muted transitions
-``cfr25222_*``                      violations of (a), (b), (c), their sum, seconds of (a), pass
-=================================== ===========================================================
+Keys
+----
+Every key a run can report is in :data:`GLOSSARY` (pattern, unit, meaning), the one table the
+KPI glossary of the documentation (``docs/reference/kpis.md``) is generated from; a test checks
+that every key the shipped scenarios emit matches one of its patterns (:func:`describe`).
 """
 
 from __future__ import annotations
@@ -41,6 +29,107 @@ from workbench import AXES
 POINTING_LIMIT_DEG = 0.2
 ACQUISITION_HOLD_S = 1.0
 """How long the error must stay within the threshold for the antenna to count as acquired."""
+
+
+PLACEHOLDERS = {
+    "<axis>": ("azimuth|cross_level|elevation", "a joint axis: azimuth, cross_level, elevation"),
+    "<slot>": ("estimator|estimators_[a-z0-9_]+",
+               "an estimator: `estimator`, or `estimators_<name>` for `[estimators.<name>]`"),
+    "<group>": ("[a-z0-9]+", "what the estimator estimates, as it declares it (`angle`, `rate` "
+                "of the joints; `attitude`, `rate` of the vehicle)"),
+    "<column>": ("[a-z0-9_]+", "the truth column scored: a joint axis, or `roll`, `pitch`, `yaw`, "
+                 "or `x`, `y`, `z`"),
+    "<j>": ("[0-9]+", "the index of a `[[faults]]` entry, from 0"),
+}
+"""The placeholders of :data:`GLOSSARY` patterns: the regular expression each matches, and what
+it stands for."""
+
+GLOSSARY: tuple[tuple[str, str, str], ...] = (
+    # (key pattern, unit, meaning)
+    ("acquisition_time_s", "s", "time the acquisition was confirmed: the first instant from which "
+     "the true pointing error stayed within `scoring.acquisition_deg` (0.2°) for "
+     "`scoring.acquisition_hold_s` (1 s), plus that hold; empty (`None`) when it never was. The "
+     "tracking phase starts here"),
+    ("pointing_error_rms_deg", "deg", "RMS of the true pointing error over the tracking phase "
+     "(the whole run when acquisition was never confirmed)"),
+    ("pointing_error_p95_deg", "deg", "95th percentile of the true pointing error, tracking "
+     "phase"),
+    ("pointing_error_max_deg", "deg", "largest true pointing error, tracking phase"),
+    ("time_within_0_2deg_fraction", "1", "fraction of the tracking-phase samples with a true "
+     "pointing error ≤ 0.2°"),
+    ("pointing_error_rms_all_deg", "deg", "RMS of the true pointing error over the whole run "
+     "(the acquisition slew included)"),
+    ("pointing_error_p95_all_deg", "deg", "95th percentile of the true pointing error, whole run"),
+    ("pointing_error_max_all_deg", "deg", "largest true pointing error, whole run"),
+    ("time_within_0_2deg_all_fraction", "1", "fraction of all samples with a true pointing "
+     "error ≤ 0.2°"),
+    ("torque_rms_<axis>_nm", "N·m", "RMS of the torque applied to the axis (after latency and "
+     "saturation)"),
+    ("torque_peak_<axis>_nm", "N·m", "largest absolute torque applied to the axis"),
+    ("saturation_<axis>_fraction", "1", "fraction of samples with the axis at its torque limit "
+     "(only axes with a limit)"),
+    ("<slot>_<group>_rmse_<column>_deg", "deg", "RMS of the estimate − truth of an angle the "
+     "estimator estimates"),
+    ("<slot>_<group>_max_<column>_deg", "deg", "largest absolute estimate − truth of an angle"),
+    ("<slot>_<group>_bias_<column>_deg", "deg", "mean estimate − truth of an angle"),
+    ("<slot>_<group>_rmse_<column>_deg_s", "deg/s", "RMS of the estimate − truth of a rate"),
+    ("<slot>_<group>_max_<column>_deg_s", "deg/s", "largest absolute estimate − truth of a rate"),
+    ("<slot>_<group>_bias_<column>_deg_s", "deg/s", "mean estimate − truth of a rate"),
+    ("tx_fraction", "1", "fraction of the run the terminal was transmitting (its own decision)"),
+    ("muted_fraction", "1", "fraction of the run the terminal was muted (1 − `tx_fraction`)"),
+    ("mute_count", "count", "transitions from transmitting to muted"),
+    ("cfr25222_transmit_violations", "count", "47 CFR 25.222 (a): episodes of transmitting "
+     "with a true pointing error above 0.2°"),
+    ("cfr25222_transmit_violation_s", "s", "47 CFR 25.222 (a): total time transmitting with a "
+     "true pointing error above 0.2°"),
+    ("cfr25222_late_mutes", "count", "47 CFR 25.222 (b): true errors above 0.5° not muted "
+     "within 100 ms"),
+    ("cfr25222_early_resumes", "count", "47 CFR 25.222 (c): transmission resumed while the true "
+     "error was above 0.2°"),
+    ("cfr25222_violations", "count", "(a) + (b) + (c)"),
+    ("cfr25222_pass", "bool", "no 47 CFR 25.222 violation (judged on the true error)"),
+    ("fault_<j>_detected", "bool", "a health column watching the faulty sensor reported the "
+     "scheduled fault while it was active (or within 0.1 s after)"),
+    ("fault_<j>_detection_latency_s", "s", "time from the fault's start to its first detection "
+     "(empty: not detected, or nothing watches that sensor)"),
+    ("fault_<j>_ridden_through", "bool", "the true pointing error stayed ≤ 0.2° from the "
+     "fault's start until 1 s after its end"),
+    ("fault_<j>_pointing_max_deg", "deg", "largest true pointing error in that window"),
+    ("fdir_faults", "count", "scheduled faults (`[[faults]]`)"),
+    ("fdir_detected", "count", "scheduled faults detected"),
+    ("fdir_detection_latency_max_s", "s", "the slowest detection (empty: none detected)"),
+    ("fdir_ridden_through", "count", "scheduled faults ridden through"),
+    ("rf_pointing_loss_mean_db", "dB", "mean beacon gain lost to the true pointing error through "
+     "the antenna pattern, tracking phase (runs with a `beacon`)"),
+    ("rf_pointing_loss_p95_db", "dB", "95th percentile of that loss"),
+    ("rf_cn0_mean_dbhz", "dB-Hz", "the receiver's mean C/N0 reading over the unblocked tracking "
+     "phase"),
+    ("rf_blocked_fraction", "1", "fraction of the run the satellite was truly blocked (sectors "
+     "and outages taking the beacon below the lock threshold)"),
+    ("rf_time_to_lock_s", "s", "first time the RF tracker declared lock"),
+    ("rf_lock_losses", "count", "times the RF tracker lost lock after the first lock"),
+    ("rf_relock_max_s", "s", "after each true blockage, the time until lock again (the worst)"),
+    ("rf_mute_delay_max_s", "s", "after each true blockage starts, the time until the terminal "
+     "muted (the worst; 0 when muted already)"),
+    ("tx_availability_unblocked", "1", "transmit fraction of the unblocked time after the first "
+     "lock"),
+)
+"""Every KPI key a run reports: ``(pattern, unit, meaning)``. A pattern is a key, or a key with
+placeholders (:data:`PLACEHOLDERS`) where one entry stands for a family (one per axis, per
+estimator, per fault). The source of the generated KPI glossary."""
+
+
+def describe(key: str) -> tuple[str, str, str] | None:
+    """The :data:`GLOSSARY` entry whose pattern matches ``key`` (``None``: an undocumented key)."""
+    import re
+
+    for entry in GLOSSARY:
+        pattern = re.escape(entry[0])
+        for name, (regex, _) in PLACEHOLDERS.items():
+            pattern = pattern.replace(re.escape(name), f"(?:{regex})")
+        if re.fullmatch(pattern, key):
+            return entry
+    return None
 
 
 def pointing_kpis(error_rad: np.ndarray, suffix: str = "") -> dict:
