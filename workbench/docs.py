@@ -12,6 +12,8 @@ command-line reference, written from the code so that they cannot go stale.
 - ``docs/reference/kpis.md``: :data:`workbench.scoring.kpi.GLOSSARY`.
 - ``docs/reference/cli.md``: the ``--help`` of every command (:func:`workbench.commands.main.
   build_parser`), at a fixed width.
+- ``docs/reference/shipped.md``: the shipped scenarios and their figures in
+  ``scenarios/baseline.json``.
 
 ``tests/test_docs.py`` fails when a committed page differs from what this module writes.
 """
@@ -383,7 +385,58 @@ def cli_page() -> str:
     return "\n".join(out).rstrip() + "\n"
 
 
-PAGES = {"scenario.md": scenario_page, "kpis.md": kpi_page, "cli.md": cli_page}
+def _fig(value, digits=3) -> str:
+    if value is None:
+        return "never"
+    if isinstance(value, bool):
+        return str(value).lower()
+    return f"{value:.{digits}g}"
+
+
+def shipped_page() -> str:
+    """``docs/reference/shipped.md``: the shipped scenarios, what each exercises and its figures
+    in ``scenarios/baseline.json`` (which ``make test`` holds every scenario to)."""
+    import json
+    import tomllib
+
+    baseline = json.loads((ROOT / "scenarios" / "baseline.json").read_text())["scenarios"]
+    out = [HEADER.format(source="scenarios/*.toml and scenarios/baseline.json"),
+           "# Shipped scenarios\n",
+           "Each file in `scenarios/` opens with a comment saying what it exercises (its first "
+           "line is quoted here). The figures are the file's entry in `scenarios/baseline.json`: "
+           "its seeded run with the file's own duration and seed, which `workbench check "
+           "--baseline` holds it to (`make test` checks the scenarios it lists, within 10 %). "
+           "Pointing figures are of the tracking phase (the whole run when the acquisition is "
+           "never confirmed: `paper_validation` is open loop, `estimator_bench` scores the "
+           "estimators only). How to read and write the files: "
+           "[Scenario files](../scenarios.md).\n",
+           "| scenario | what it exercises | duration, seed | acquired [s] | RMS / p95 / max "
+           "[°] | within 0.2° | tx | 25.222 violations |", "|---|---|---|---|---|---|---|---|"]
+    for path in sorted((ROOT / "scenarios").glob("*.toml")):
+        text = path.read_text()
+        head = []
+        for line in text.splitlines():  # the opening comment's first paragraph
+            if not line.startswith("#") or not line.lstrip("# ").strip():
+                break
+            head.append(line.lstrip("# ").strip())
+        first = " ".join(head)
+        what = first.split("—", 1)[1].strip() if "—" in first else first
+        data = tomllib.loads(text)
+        fig = baseline.get(path.stem)
+        cells = ["–"] * 5 if fig is None else [
+            _fig(fig.get("acquisition_time_s"), 4),
+            " / ".join(_fig(fig.get(k)) for k in ("pointing_error_rms_deg",
+                                                  "pointing_error_p95_deg",
+                                                  "pointing_error_max_deg")),
+            _fig(fig.get("time_within_0_2deg_fraction")), _fig(fig.get("tx_fraction")),
+            _fig(fig.get("cfr25222_violations"))]
+        out.append(f"| `{path.stem}` | {_cell(what)} | {data.get('duration_s', 20):g} s, "
+                   f"{data.get('seed', 0)} | " + " | ".join(cells) + " |")
+    return "\n".join(out) + "\n"
+
+
+PAGES = {"scenario.md": scenario_page, "kpis.md": kpi_page, "cli.md": cli_page,
+         "shipped.md": shipped_page}
 """The generated pages of ``docs/reference/`` and what writes each."""
 
 
