@@ -165,8 +165,7 @@ def test_the_commands_of_a_page_run_and_print_what_it_shows(page, tmp_path, reco
 
 
 def test_the_generated_reference_pages_are_current():
-    from workbench.docs import PAGES as GENERATED
-    from workbench.docs import REFERENCE
+    from workbench.docs import PAGES as GENERATED, REFERENCE
 
     stale = [name for name, page in GENERATED.items()
              if (REFERENCE / name).read_text() != page()]

@@ -91,7 +91,8 @@ def _comments(cls: type) -> dict[str, str]:
         if trailing:
             out[node.target.id] = " ".join(trailing)
             continue
-        above, n = [], node.lineno - 1
+        above: list[str] = []
+        n = node.lineno - 1
         while n in by_line and n not in code_lines:
             above.insert(0, by_line[n])
             n -= 1

@@ -1,6 +1,7 @@
 """Redraw docs/images/closed-loop.png: the rerun viewer on a closed-loop run, headless.
 
-    .venv/bin/workbench run scenarios/ship_tracking.toml --duration 30 --set antenna.start_on_target=true --out logs/track.mcap
+    .venv/bin/workbench run scenarios/ship_tracking.toml --duration 30 \
+        --set antenna.start_on_target=true --out logs/track.mcap
     .venv/bin/workbench view logs/track.mcap --save logs/track.rrd
     .venv/bin/python docs/images/screenshot.py logs/track.rrd docs/images/closed-loop.png
 
