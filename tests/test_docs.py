@@ -185,11 +185,27 @@ def test_every_kpi_a_shipped_scenario_reports_is_in_the_glossary():
     assert not missing, missing
 
 
+def _slug(heading: str) -> str:
+    """The anchor of a Markdown heading (as GitHub and mkdocs' toc make it, for plain text)."""
+    text = re.sub(r"[^\w\s-]", "", heading.strip().lower())
+    return re.sub(r"\s+", "-", text)
+
+
 def test_the_readme_links_exist():
+    """mkdocs checks the links inside docs/; the README is outside it: its files and anchors."""
     text = (ROOT / "README.md").read_text()
-    targets = re.findall(r"\]\(([^)#\s]+)(?:#[^)]*)?\)", text)
-    assert targets
-    broken = [t for t in targets if "://" not in t and not (ROOT / t).exists()]
+    links = re.findall(r"\]\(([^)#\s]+)(?:#([^)\s]*))?\)", text)
+    assert links
+    broken = []
+    for target, anchor in links:
+        path = ROOT / target
+        if "://" in target:
+            continue
+        if not path.exists():
+            broken.append(target)
+        elif anchor and anchor not in {_slug(h) for h in re.findall(r"^#+ (.*)$",
+                                                                    path.read_text(), re.M)}:
+            broken.append(f"{target}#{anchor}")
     assert not broken
 
 
@@ -197,8 +213,9 @@ def test_the_readme_links_exist():
 def test_the_site_builds_with_no_broken_link(tmp_path):
     """mkdocs --strict fails on a link to a missing page or anchor, and on a page outside docs/."""
     mkdocs = Path(sys.prefix) / "bin" / "mkdocs"
+    env = dict(os.environ, NO_MKDOCS_2_WARNING="1")  # the theme's banner about its successor
     out = subprocess.run([str(mkdocs), "build", "--strict", "--site-dir", str(tmp_path / "site")],
-                         cwd=ROOT, capture_output=True, text=True, timeout=300)
+                         cwd=ROOT, capture_output=True, text=True, timeout=300, env=env)
     assert out.returncode == 0, out.stdout + out.stderr
     assert (tmp_path / "site" / "reference" / "kpis" / "index.html").exists()
 
