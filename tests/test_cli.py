@@ -60,13 +60,15 @@ def test_each_command_is_a_module_of_its_name_in_help_order():
 
 
 def test_the_library_never_imports_the_command_line():
-    """Only the command line (and ``python -m workbench``) depends on ``workbench.commands``."""
+    """Only the command line (and ``python -m workbench``) depends on ``workbench.commands``; and
+    the documentation generator, which writes the command-line reference from its parser."""
     root = Path(__file__).resolve().parents[1]
     offenders = []
     for package in ("workbench", "estimators", "controllers"):
         for path in (root / package).rglob("*.py"):
             rel = path.relative_to(root).as_posix()
-            if rel.startswith("workbench/commands/") or rel == "workbench/__main__.py":
+            if rel.startswith("workbench/commands/") or rel in ("workbench/__main__.py",
+                                                                "workbench/docs.py"):
                 continue
             text = path.read_text()
             if "workbench.commands" in text or "from workbench import commands" in text:
