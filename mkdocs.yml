@@ -48,6 +48,8 @@ nav:
   - Models:
       - Overview: models.md
       - The plant beyond the paper: plant.md
+      - Transmission and structure: transmission.md
+      - Moving-base validation: validation.md
       - Sensors: sensors.md
       - Estimators: estimators.md
       - The terminal: terminal.md
