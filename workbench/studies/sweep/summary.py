@@ -55,6 +55,7 @@ def summarise(res: SweepResult, sort: str, maximize: bool = False, top: int = 10
                 entry[k] = sum(kv) / len(kv) if kv else None
         ranked.append(entry)
     ranked.sort(key=lambda e: e[sort], reverse=maximize)
+    lost.sort(key=lambda e: e["point"])  # rows arrive in completion order
     return (ranked + lost)[:top]
 
 
