@@ -62,6 +62,7 @@ from controllers.common import (
     filter_reference,
     has_estimator,
     per_axis,
+    plant_transmission,
     reference_filter,
     timing,
     wrap,
@@ -85,6 +86,13 @@ class CascadeDesign(Section):
     rate_phase_margin_deg: Margin | tuple[Margin, Margin, Margin] = 60.0
     position_crossover_hz: PerAxis = 8.0
     position_integral_ratio: Annotated[float, Field(ge=0, lt=1)] = 0.0  # ω_i/ω_p; 0: P
+    # Rate-loop filters on the rate error (designed in, compiled as biquads; docs/transmission.md):
+    # a notch at notch_hz ("auto": the transmission's dominant resonance), a 2nd-order low-pass
+    notch_hz: PerAxis | Literal["auto"] | None = None
+    notch_depth_db: Annotated[float, Field(gt=0, le=60)] = 20.0  # attenuation at the centre
+    notch_width: Annotated[float, Field(gt=0, le=2)] = 0.5  # −3 dB band / centre frequency
+    lowpass_hz: PerAxis | None = None
+    lowpass_damping: Annotated[float, Field(gt=0, le=2)] = 0.7
 
 
 class CascadeConfig(ControllerBase):
@@ -130,10 +138,47 @@ class CascadeLaw:
     rate_limit: float
     feedforward: str  # resolved: none / vehicle / reference
     reference_filter_hz: float
+    filters: tuple = ((), (), ())  # per axis: the rate loop's biquads (b0, b1, b2, a1, a2)
+
+
+MAX_FILTERS = 2
+"""Biquads of the compiled rate loop per axis (a notch and a low-pass)."""
+
+
+def rate_filters(spec: CascadeDesign, model) -> tuple:
+    """The rate loop's biquads of one axis from the design section: the notch (``notch_hz``,
+    ``"auto"``: at the resonance of the model's transmission that stands highest above the rigid
+    body, :func:`~controllers.synthesis.dominant_resonance`), then the low-pass."""
+    from controllers.synthesis import dominant_resonance, lowpass_biquad, notch_biquad
+
+    a = AXES.index(model.name) if model.name in AXES else 0
+    nyquist = 0.5 / model.T
+    out = []
+    if spec.notch_hz is not None:
+        if spec.notch_hz == "auto":
+            hz = dominant_resonance(model)
+            if math.isnan(hz):
+                raise WorkbenchError('controller.design.notch_hz: "auto" places the notch at the '
+                                     "transmission's resonance; this antenna has no "
+                                     "[antenna.transmission]")
+        else:
+            hz = per_axis(spec.notch_hz)[a]
+        if not hz < nyquist:
+            raise WorkbenchError(f"controller.design.notch_hz: {hz:g} Hz ({model.name}) is not "
+                                 f"below the controller's Nyquist frequency {nyquist:g} Hz")
+        out.append(notch_biquad(hz, spec.notch_depth_db, spec.notch_width, model.T))
+    if spec.lowpass_hz is not None:
+        hz = per_axis(spec.lowpass_hz)[a]
+        if not hz < nyquist:
+            raise WorkbenchError(f"controller.design.lowpass_hz: {hz:g} Hz ({model.name}) is not "
+                                 f"below the controller's Nyquist frequency {nyquist:g} Hz")
+        out.append(lowpass_biquad(hz, spec.lowpass_damping, model.T))
+    return tuple(out)
 
 
 def cascade_gains(cfg: CascadeConfig, models):
-    """Per-axis :class:`~controllers.synthesis.CascadeGains`: the given ones, or designed."""
+    """Per-axis :class:`~controllers.synthesis.CascadeGains`: the given ones, or designed (on
+    ``models``: with the transmission when the antenna has one, and the rate loop's filters)."""
     from controllers.synthesis import CascadeGains, design_cascade
 
     if cfg.position_gain_per_s is not None:
@@ -144,14 +189,16 @@ def cascade_gains(cfg: CascadeConfig, models):
     spec = cfg.design or CascadeDesign()
     fv, pm, fp = (per_axis(x) for x in (spec.rate_crossover_hz, spec.rate_phase_margin_deg,
                                         spec.position_crossover_hz))
-    return [design_cascade(m, fv[a], pm[a], fp[a], spec.position_integral_ratio)
+    return [design_cascade(m, fv[a], pm[a], fp[a], spec.position_integral_ratio,
+                           rate_filters(spec, m))
             for a, m in enumerate(models)]
 
 
 def cascade_law(cfg: CascadeConfig, params, dt: float, every: int, latency: int,
-                feedforward: str) -> CascadeLaw:
+                feedforward: str, transmission=None) -> CascadeLaw:
+    """The law's parameters; ``transmission``: the plant's packed table (the design sees it)."""
     T = every * dt
-    g = cascade_gains(cfg, axis_models(params, T, latency * dt))
+    g = cascade_gains(cfg, axis_models(params, T, latency * dt, transmission=transmission))
     kp, kpi, kv, kvi = (np.array([getattr(x, k) for x in g]) for k in ("kp", "kpi", "kv", "kvi"))
     if cfg.tracking_time_s is not None:
         tt = np.full(3, cfg.tracking_time_s)
@@ -160,18 +207,18 @@ def cascade_law(cfg: CascadeConfig, params, dt: float, every: int, latency: int,
             tt = np.where(kvi > 0, kv / np.where(kvi > 0, kvi, 1.0), np.inf)
     limit = math.inf if cfg.rate_limit_deg_s is None else rad(cfg.rate_limit_deg_s)
     return CascadeLaw(T, kp, kpi, kv, kvi, tt, np.asarray(params)[:, 5].astype(float), limit,
-                      feedforward, cfg.reference_filter_hz)
+                      feedforward, cfg.reference_filter_hz, tuple(x.filters for x in g))
 
 
-AXIS = Fields(kp=1, kpit=1, kv=1, kvit=1, awg=1, tmax=1, rate_limit=1)
-"""Per-axis parameters: K_p, K_pi·T, K_v, K_vi·T, the back-calculation gain T/T_t, τ_max and the
-bound on ω_ref."""
-AXIS_STATE = Fields(ip=1, iv=1, ref1=1, ref2=1)
-"""Per-axis state: the position and rate integrators, the reference filter (x1, x2); the
-kinematics live in registers (no scratch)."""
+AXIS = Fields(kp=1, kpit=1, kv=1, kvit=1, awg=1, tmax=1, rate_limit=1, bq=5 * MAX_FILTERS)
+"""Per-axis parameters: K_p, K_pi·T, K_v, K_vi·T, the back-calculation gain T/T_t, τ_max, the
+bound on ω_ref and the rate loop's biquads (b0, b1, b2, a1, a2 each; identity when unused)."""
+AXIS_STATE = Fields(ip=1, iv=1, ref1=1, ref2=1, bqs=2 * MAX_FILTERS)
+"""Per-axis state: the position and rate integrators, the reference filter (x1, x2), the biquads'
+states (transposed direct form II); the kinematics live in registers (no scratch)."""
 SPEC = Spec(params=Fields(T=1, phi=4, wf=1, dh=DH_SIZE, axes=3 * AXIS.size),
             state=Fields(init=1, axes=3 * AXIS_STATE.size),
-            ints=Fields(feedforward=1),
+            ints=Fields(feedforward=1, filters=1),
             inputs=(REFERENCE, Input("angle", 3, "estimator:angle"),
                     Input("rate", 3, "estimator:rate", optional=True),
                     Input("gyro", 3, "sensors.{gyro}", optional=True),
@@ -191,9 +238,12 @@ def law_params(law: CascadeLaw, dh_array) -> dict:
     for a in range(3):
         awg = law.T / law.tracking_time[a] if (law.kvi[a] > 0 and
                                                np.isfinite(law.tracking_time[a])) else 0.0
+        bq = np.tile([1.0, 0.0, 0.0, 0.0, 0.0], MAX_FILTERS)
+        for j, c in enumerate(law.filters[a]):
+            bq[5 * j:5 * j + 5] = c
         axes.append(AXIS.pack({"kp": law.kp[a], "kpit": law.kpi[a] * law.T, "kv": law.kv[a],
                                "kvit": law.kvi[a] * law.T, "awg": awg, "tmax": law.tau_max[a],
-                               "rate_limit": law.rate_limit}))
+                               "rate_limit": law.rate_limit, "bq": bq}))
     return {"T": law.T, "phi": reference_filter(law.reference_filter_hz, law.T),
             "wf": 2.0 * math.pi * law.reference_filter_hz, "dh": dh_array,
             "axes": np.concatenate(axes)}
@@ -231,6 +281,8 @@ def cascade_step(f, i, s, bus, k):
         r = bus[i[I.reference] + a]
         if first:
             s[q + AS.ip], s[q + AS.iv], s[q + AS.ref1], s[q + AS.ref2] = 0.0, 0.0, r, 0.0
+            for j in range(2 * MAX_FILTERS):
+                s[q + AS.bqs + j] = 0.0
         rd, _ = filter_reference(phi, f[P.wf], s, q + AS.ref1, r)
         if i[I.feedforward] == 2:
             ff_a = rd
@@ -242,6 +294,14 @@ def cascade_step(f, i, s, bus, k):
         w_free = f[p + A.kp] * e + s[q + AS.ip] + ff_a
         w_ref = clamp(w_free, f[p + A.rate_limit])
         e_w = w_ref - rate[a]
+        if i[I.filters] != 0:  # the rate loop's biquads (transposed direct form II)
+            for j in range(MAX_FILTERS):
+                c = p + A.bq + 5 * j
+                z = q + AS.bqs + 2 * j
+                y = f[c] * e_w + s[z]
+                s[z] = f[c + 1] * e_w - f[c + 3] * y + s[z + 1]
+                s[z + 1] = f[c + 2] * e_w - f[c + 4] * y
+                e_w = y
         i_v = s[q + AS.iv]
         v = f[p + A.kv] * e_w + i_v
         u = clamp(v, f[p + A.tmax])
@@ -264,6 +324,7 @@ class CascadeReference:
         self.Ip = np.zeros(3)
         self.Iv = np.zeros(3)
         self.ref = None
+        self.bq = [[[0.0, 0.0] for _ in f] for f in law.filters]  # the biquads' states
 
     def joint_rates(self, theta, omega_dish, omega_base) -> np.ndarray:
         """Solve ``Z·q̇ = R_vd·ω_dish − ω_base`` (``Z``: joint axes as columns)."""
@@ -298,6 +359,10 @@ class CascadeReference:
             w_free = law.kp[a] * e + self.Ip[a] + ff[a]
             w_ref = min(max(w_free, -law.rate_limit), law.rate_limit)
             e_w = w_ref - rate[a]
+            for (b0, b1, b2, a1, a2), z in zip(law.filters[a], self.bq[a], strict=True):
+                y = b0 * e_w + z[0]
+                z[0], z[1] = b1 * e_w - a1 * y + z[1], b2 * e_w - a2 * y
+                e_w = y
             v = law.kv[a] * e_w + self.Iv[a]
             u[a] = min(max(v, -law.tau_max[a]), law.tau_max[a])
             for key, val in (("error", e), ("rate_ref", w_ref), ("rate", rate[a]),
@@ -380,10 +445,12 @@ def build_cascade(cfg: CascadeConfig, ctx) -> Model:
     every, _, latency = timing(cfg, ctx)
     angle = angle_source(cfg, ctx)
     sources, ff, _, ideal = _inputs(cfg, ctx)
-    law = cascade_law(cfg, ctx.plant.params, ctx.dt, every, latency, ff)
+    law = cascade_law(cfg, ctx.plant.params, ctx.dt, every, latency, ff,
+                      plant_transmission(ctx.plant))
     if angle == "q":
         ideal = IDEAL_ANGLES if ideal is None else f"{IDEAL_ANGLES}; {ideal}"
-    return Model(params=law_params(law, ctx.plant.dh_array), ints={"feedforward": FF_MODES[ff]},
+    return Model(params=law_params(law, ctx.plant.dh_array),
+                 ints={"feedforward": FF_MODES[ff], "filters": int(any(law.filters))},
                  every=every, latency=latency, sources={"angle": angle, **sources}, ideal=ideal)
 
 
@@ -393,10 +460,12 @@ def report(cfg: CascadeConfig, ctx):
     from controllers.synthesis import CascadeGains
 
     every, T, latency = timing(cfg, ctx)
-    law = cascade_law(cfg, ctx.plant.params, ctx.dt, every, latency, "none")
+    trans = plant_transmission(ctx.plant)
+    law = cascade_law(cfg, ctx.plant.params, ctx.dt, every, latency, "none", trans)
     out = []
-    for a, m in enumerate(axis_models(ctx.plant.params, T, latency * ctx.dt)):
-        g = CascadeGains(law.kp[a], law.kpi[a], law.kv[a], law.kvi[a])
+    for a, m in enumerate(axis_models(ctx.plant.params, T, latency * ctx.dt,
+                                      transmission=trans)):
+        g = CascadeGains(law.kp[a], law.kpi[a], law.kv[a], law.kvi[a], law.filters[a])
         gains = {"position_gain_per_s": g.kp, "position_integral_per_s2": g.kpi,
                  "rate_gain_nms_per_rad": g.kv, "rate_integral_nm_per_rad": g.kvi}
         out.append((gains, cascade_reports(m, g)))

@@ -178,18 +178,32 @@ class AxisModel:
     name: str = ""
     measurement: Measurement | None = None
     plant_dt: float = 0.0
+    transmission: tuple[float, ...] | None = None
+    """The axis's row of the packed ``[antenna.transmission]`` table
+    (:func:`workbench.models.plant.transmission.pack_transmission`), or ``None``: rigid. With it
+    the model is the linear chain motor side – belt – hub – modes
+    (:func:`controllers.synthesis.plant_ss`; backlash and Coulomb friction left out), ``J`` the
+    rigid-body inertia ``J_m + J_load``, ``b`` the hub's viscous friction."""
 
 
 def axis_models(params, T: float, delay_s: float | None, measurement=None,
-                plant_dt: float = 0.0) -> list[AxisModel]:
+                plant_dt: float = 0.0, transmission=None) -> list[AxisModel]:
     """The three axis models of packed plant parameters ``params`` (3, 6) (J, b, Tc, Ts, width,
     tau_max per axis). ``delay_s`` ``None``: one period ``T`` (the default computation delay).
-    ``measurement``: a :class:`Measurement` for all axes, or one per axis."""
+    ``measurement``: a :class:`Measurement` for all axes, or one per axis. ``transmission``: the
+    packed ``(3, N_TRANS)`` table of the plant's transmission (``None``: rigid axes)."""
     p = np.asarray(params, dtype=float)
     delay = T if delay_s is None else float(delay_s)
     meas = measurement if isinstance(measurement, (list, tuple)) else [measurement] * 3
+    trans = [None] * 3 if transmission is None else [
+        tuple(float(x) for x in np.asarray(transmission, dtype=float)[a]) for a in range(3)]
     return [AxisModel(float(p[a, 0]), float(p[a, 1]), T, delay, float(p[a, 5]), float(p[a, 2]),
-                      AXES[a], meas[a], plant_dt) for a in range(3)]
+                      AXES[a], meas[a], plant_dt, trans[a]) for a in range(3)]
+
+
+def plant_transmission(plant):
+    """The plant's packed transmission table, or ``None`` without ``[antenna.transmission]``."""
+    return plant.transmission_table if getattr(plant, "has_transmission", False) else None
 
 
 def sensor_path(ctx, name: str) -> SensorPath:
@@ -301,13 +315,14 @@ def measurement(ctx, angle: str | None, rate: str | None = None,
 
 
 def design_models(cfg, ctx, angle: str | None, rate: str | None = None,
-                  base: str | None = None) -> list[AxisModel]:
+                  base: str | None = None, flexible: bool = False) -> list[AxisModel]:
     """The three axis models a controller is designed and analysed on: its period, its
     computation delay (:func:`timing`) and the measurement chain of the signals it reads
-    (:func:`measurement`)."""
+    (:func:`measurement`); ``flexible``: with the plant's transmission, if it has one."""
     _, T, latency = timing(cfg, ctx)
     return axis_models(ctx.plant.params, T, latency * ctx.dt,
-                       measurement(ctx, angle, rate, base), ctx.dt)
+                       measurement(ctx, angle, rate, base), ctx.dt,
+                       plant_transmission(ctx.plant) if flexible else None)
 
 
 def timing(cfg, ctx) -> tuple[int, float, int]:

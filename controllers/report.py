@@ -439,6 +439,124 @@ def cascade_reports(model: AxisModel, g: CascadeGains) -> list[LoopReport]:
     return [loop_report("rate", L_v, inner), loop_report("position", L_p, outer)]
 
 
+GAIN_MARGIN_TARGET_DB = 6.0
+"""The rate loop's gain margin (for a gain increase) a flexible axis's design must keep."""
+PHASE_MARGIN_SLACK_DEG = 1.0
+"""How far below the requested phase margin the flexible rate loop's may fall (the design puts
+it exactly at the requested crossover; a mode can add crossovers with less)."""
+
+
+def rate_loop_report(model: AxisModel, g: CascadeGains) -> LoopReport:
+    """The cascade's rate loop alone (broken at the rate error, its filters in)."""
+    ct = _ct()
+    _, Cv, _, s_rate, _, _ = cascade_blocks(model, g)
+    Pw = rate_plant(model)
+    inner = ct.interconnect([Pw, Cv, s_rate], inputs="w_ref", outputs="omega",
+                            check_unused=False)
+    return loop_report("rate", Cv * Pw[0, 0], inner)
+
+
+def rate_loop_ok(r: LoopReport, phase_margin_deg: float) -> bool:
+    """Whether a rate loop keeps the targets: a stable closed loop, ``phase_margin_deg`` (within
+    :data:`PHASE_MARGIN_SLACK_DEG`) and :data:`GAIN_MARGIN_TARGET_DB`."""
+    return (math.isfinite(r.sensitivity_peak_db) and bool(np.all(np.abs(r.poles) < 1.0))
+            and r.phase_margin_deg >= phase_margin_deg - PHASE_MARGIN_SLACK_DEG
+            and not r.upper_gain_margin_db < GAIN_MARGIN_TARGET_DB)
+
+
+def phase_margin_target(model: AxisModel, g: CascadeGains, requested_deg: float) -> float:
+    """The phase margin the flexible rate loop must keep: the requested one, or less if the same
+    gains on the rigid axis through the same measurement chain have less (the design holds the
+    request on the ideal rate; the estimator's or the gyro's lag is not the transmission's)."""
+    from dataclasses import replace
+
+    return min(requested_deg, rate_loop_report(replace(model, transmission=None), g)
+               .phase_margin_deg)
+
+
+def reachable_rate_crossover(model: AxisModel, phase_margin_deg: float, requested_hz: float,
+                             filters: tuple = (), low_hz: float = 1.0) -> float:
+    """The highest rate crossover up to ``requested_hz`` whose rate PI (designed as the law is:
+    :func:`~controllers.synthesis.design_cascade` on the flexible axis with ``filters`` and the
+    ideal rate) keeps :func:`rate_loop_ok` on ``model`` (its measurement chain included) with
+    :func:`phase_margin_target`: a scan of 10 crossovers (log-spaced from ``low_hz``), then
+    bisection between the highest that passes and the next (0: none does)."""
+    from dataclasses import replace
+
+    from controllers.synthesis import design_cascade
+    from workbench.errors import WorkbenchError
+
+    ideal = replace(model, measurement=None, plant_dt=0.0)
+
+    def ok(f):
+        try:
+            g = design_cascade(ideal, f, phase_margin_deg, f / 5.0, 0.0, tuple(filters))
+        except WorkbenchError:
+            return False
+        return rate_loop_ok(rate_loop_report(model, g),
+                            phase_margin_target(model, g, phase_margin_deg))
+
+    grid = np.geomspace(low_hz, requested_hz, 10)
+    passed = [f for f in grid if ok(f)]
+    if not passed:
+        return 0.0
+    lo = passed[-1]
+    if lo >= requested_hz:
+        return float(requested_hz)
+    hi = grid[np.searchsorted(grid, lo) + 1]
+    for _ in range(7):
+        mid = math.sqrt(lo * hi)
+        lo, hi = (mid, hi) if ok(mid) else (lo, mid)
+    return float(lo)
+
+
+def transmission_report(model: AxisModel, g: CascadeGains, phase_margin_deg: float,
+                        rate_crossover_hz: float, design_filters: tuple | None) -> dict:
+    """What the design sees of an axis's transmission: the chain's resonances and
+    anti-resonances, the rate loop on the rigid model (the same gains) and on the flexible one,
+    and warnings when the flexible rate loop misses the targets of :func:`rate_loop_ok` (with the
+    highest crossover that meets them, with the design's filters, when the gains were designed:
+    ``design_filters`` not ``None``)."""
+    from dataclasses import replace
+
+    from controllers.synthesis import chain_frequencies
+
+    freqs = chain_frequencies(model)
+    rigid = rate_loop_report(replace(model, transmission=None), g)
+    flexible = rate_loop_report(model, g)
+    target = min(phase_margin_deg, rigid.phase_margin_deg)
+    out = {**freqs, "rigid_rate": rigid, "flexible_rate": flexible, "warnings": [],
+           "reachable_rate_crossover_hz": None, "phase_margin_target_deg": target,
+           "gain_margin_target_db": GAIN_MARGIN_TARGET_DB}
+    if not rate_loop_ok(flexible, target):
+        if not math.isfinite(flexible.sensitivity_peak_db):
+            why = "the closed rate loop is UNSTABLE on the flexible plant"
+        else:
+            why = (f"on the flexible plant the rate loop has {flexible.phase_margin_deg:.1f}° "
+                   f"phase margin (target {target:.3g}°) and "
+                   f"{flexible.upper_gain_margin_db:.1f} dB gain margin at "
+                   f"{flexible.upper_phase_crossover_hz:.3g} Hz (target "
+                   f"{GAIN_MARGIN_TARGET_DB:g} dB)")
+        text = f"rate crossover {rate_crossover_hz:g} Hz is out of reach of the transmission: {why}"
+        res, hub = freqs["resonances"], freqs["hub_antiresonances"]
+        if res:
+            text += f"; first resonance {res[0][0]:.3g} Hz"
+        if hub:
+            text += f", first anti-resonance of the measured (hub) rate {hub[0][0]:.3g} Hz"
+        if freqs["motor_antiresonances"]:
+            text += f", motor-side anti-resonance {freqs['motor_antiresonances'][0][0]:.3g} Hz"
+        if design_filters is not None:
+            best = reachable_rate_crossover(model, phase_margin_deg, rate_crossover_hz,
+                                            design_filters)
+            out["reachable_rate_crossover_hz"] = best
+            text += (f"; the highest rate crossover that keeps them is {best:.3g} Hz"
+                     if best > 0 else "; no rate crossover from 1 Hz up keeps them")
+            if not design_filters:
+                text += " (without filters: try notch_hz = \"auto\" or lowpass_hz)"
+        out["warnings"].append(text)
+    return out
+
+
 def lqg_reports(model: AxisModel, d: LqgDesign, observer: bool,
                 reference_filter_hz: float | None = None,
                 feedforward: bool = False) -> list[LoopReport]:
@@ -623,6 +741,10 @@ def design_report(scenario, axes=None) -> dict:
             entry["isolation_model"] = (model, loop.base, attitude,
                                         extra.get("feedforward", "none"),
                                         extra.get("reference_filter_hz"), every)
+        if extra.get("filters"):
+            entry["rate_filters"] = extra["filters"]
+        if extra.get("transmission") is not None:
+            entry["transmission"] = extra["transmission"]
         out["axes"][AXES[a]] = entry
     return out
 
@@ -633,7 +755,7 @@ def _cascade_report(cfg, ctx):
     built law reads (:attr:`workbench.components.Model.sources`) and with its feed-forward."""
     import importlib
 
-    from controllers.common import design_models, timing
+    from controllers.common import design_models, plant_transmission, timing
     from controllers.synthesis import CascadeGains
     from workbench.components import CONTROLLERS
 
@@ -643,20 +765,53 @@ def _cascade_report(cfg, ctx):
     modes = {v: k for k, v in module.FF_MODES.items()}
     ff = modes.get(int(built.ints.get("feedforward", 0)), "none")
     every, T, latency = timing(cfg, ctx)
-    law = module.cascade_law(cfg, ctx.plant.params, ctx.dt, every, latency, ff)
+    trans = plant_transmission(ctx.plant)
+    law = module.cascade_law(cfg, ctx.plant.params, ctx.dt, every, latency, ff, trans)
     src = built.sources
     rate = src.get("rate") or src.get("gyro")
     base = src.get("base") if src.get("rate") is None else None
-    models = design_models(cfg, ctx, src.get("angle"), rate, base)
+    models = design_models(cfg, ctx, src.get("angle"), rate, base, flexible=True)
+    designed = cfg.position_gain_per_s is None
+    spec = cfg.design or module.CascadeDesign()
+    fv, pm = (module.per_axis(x) for x in (spec.rate_crossover_hz, spec.rate_phase_margin_deg))
     out = []
     for a, m in enumerate(models):
-        g = CascadeGains(law.kp[a], law.kpi[a], law.kv[a], law.kvi[a])
+        g = CascadeGains(law.kp[a], law.kpi[a], law.kv[a], law.kvi[a], law.filters[a])
         gains = {"position_gain_per_s": g.kp, "position_integral_per_s2": g.kpi,
                  "rate_gain_nms_per_rad": g.kv, "rate_integral_nm_per_rad": g.kvi}
         extra = {"model": m, "input": input_report(m, cascade_controller(m, g)),
                  "feedforward": ff, "reference_filter_hz": cfg.reference_filter_hz}
+        if g.filters:
+            extra["filters"] = _filters_text(spec, m)
+        if m.transmission is not None:
+            extra["transmission"] = transmission_report(
+                m, g, pm[a] if designed else 60.0, fv[a] if designed else float("nan"),
+                law.filters[a] if designed else None)
         out.append((gains, cascade_reports(m, g), extra))
     return out
+
+
+def _filters_text(spec, model) -> list[str]:
+    from controllers.synthesis import dominant_resonance
+
+    a = AXES_INDEX.get(model.name, 0)
+    out = []
+    if spec.notch_hz is not None:
+        hz = (dominant_resonance(model) if spec.notch_hz == "auto"
+              else _per_axis(spec.notch_hz)[a])
+        auto = " (auto: the dominant resonance)" if spec.notch_hz == "auto" else ""
+        out.append(f"notch {hz:.4g} Hz{auto}, depth {spec.notch_depth_db:g} dB, width "
+                   f"{spec.notch_width:g}")
+    if spec.lowpass_hz is not None:
+        out.append(f"low-pass {_per_axis(spec.lowpass_hz)[a]:.4g} Hz, ζ {spec.lowpass_damping:g}")
+    return out
+
+
+AXES_INDEX = {"azimuth": 0, "cross_level": 1, "elevation": 2}
+
+
+def _per_axis(v):
+    return list(v) if isinstance(v, (list, tuple)) else [v] * 3
 
 
 def _plain(v):

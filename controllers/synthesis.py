@@ -56,11 +56,45 @@ def axis_ss(model: AxisModel):
     return ct.ss(A, [[0.0], [1.0 / model.J]], np.eye(2), np.zeros((2, 1)))
 
 
+def chain_matrices(model: AxisModel) -> tuple[np.ndarray, np.ndarray]:
+    """``(A, B)`` of the axis's linear chain (:attr:`AxisModel.transmission`), states
+    ``[θ_l, θ̇_l, θ_m, θ̇_m, θ_1, θ̇_1, (θ_2, θ̇_2)]`` — the load hub first (what the encoders and
+    gyros read), then the motor side and the configured structural modes — input the motor
+    torque. The plant's own linear equations
+    (:func:`workbench.models.plant.transmission.linear_system`: the belt in contact, no backlash,
+    no Coulomb friction, the hub's viscous ``b``); without a transmission the rigid ``[θ, ω]``."""
+    if model.transmission is None:
+        return (np.array([[0.0, 1.0], [0.0, -model.b / model.J]]),
+                np.array([0.0, 1.0 / model.J]))
+    from workbench.models.plant.transmission import T_ON1, T_ON2, linear_system
+
+    row = np.asarray(model.transmission, dtype=float)[None, :]
+    A, B = linear_system(row, 0, model.b)
+    order = [2, 3, 0, 1] + [4, 5] * bool(row[0, T_ON1]) + [6, 7] * bool(row[0, T_ON2])
+    return A[np.ix_(order, order)], B[order]
+
+
+def plant_ss(model: AxisModel):
+    """Continuous state space of the axis, from the motor torque to the hub's ``[θ, ω]`` (the
+    rigid :func:`axis_ss`, or the chain of :func:`chain_matrices`)."""
+    if model.transmission is None:
+        return axis_ss(model)
+    A, B = chain_matrices(model)
+    C = np.zeros((2, A.shape[0]))
+    C[0, 0] = C[1, 1] = 1.0
+    return _ct().ss(A, B[:, None], C, np.zeros((2, 1)))
+
+
+def _nx(model: AxisModel) -> int:
+    return 2 if model.transmission is None else chain_matrices(model)[0].shape[0]
+
+
 def _zoh(model: AxisModel, h: float):
     """``(Φ(h), Γ(h))`` of the axis for a ZOH step ``h`` (``control.c2d``)."""
+    n = _nx(model)
     if h <= 0.0:
-        return np.eye(2), np.zeros((2, 1))
-    d = _ct().c2d(axis_ss(model), h, "zoh")
+        return np.eye(n), np.zeros((n, 1))
+    d = _ct().c2d(plant_ss(model), h, "zoh")
     return np.asarray(d.A, dtype=float), np.asarray(d.B, dtype=float)
 
 
@@ -81,22 +115,23 @@ def sampled_matrices(model: AxisModel) -> tuple[np.ndarray, np.ndarray]:
     _, gam_d = _zoh(model, delta)
     gam1 = phi_rest @ gam_d
     p = m + (1 if delta > 0.0 else 0)
-    n = 2 + p
+    nx = phi.shape[0]  # 2: the rigid axis; more: the chain of a transmission
+    n = nx + p
     A = np.zeros((n, n))
     Bm = np.zeros((n, 1))
-    A[:2, :2] = phi
+    A[:nx, :nx] = phi
     taps = {m: gam0}
     if delta > 0.0:
         taps[m + 1] = gam1
     for j, g in taps.items():
         if j == 0:
-            Bm[:2] += g
+            Bm[:nx] += g
         else:
-            A[:2, 1 + j:2 + j] += g  # u_{k−j} is state 2 + (j − 1)
+            A[:nx, nx - 1 + j:nx + j] += g  # u_{k−j} is state nx + (j − 1)
     if p:
-        Bm[2, 0] = 1.0
+        Bm[nx, 0] = 1.0
         for j in range(1, p):
-            A[2 + j, 1 + j] = 1.0
+            A[nx + j, nx - 1 + j] = 1.0
     return A, Bm
 
 
@@ -131,15 +166,16 @@ def _ideal_matrices(model: AxisModel):
     A, Bu = sampled_matrices(model)
     n = A.shape[0]
     _, gam = _zoh(model, model.T)
+    nx = gam.shape[0]
     B = np.zeros((n, 3))
     B[:, 0] = Bu[:, 0]
-    B[:2, 1] = gam[:, 0]
+    B[:nx, 1] = gam[:, 0]
     C = np.zeros((6, n))
     D = np.zeros((6, 3))
     C[0, 0] = C[2, 0] = C[1, 1] = C[3, 1] = 1.0
-    p = n - 2  # the oldest command in the delay line acts at the start of the period
+    p = n - nx  # the oldest command in the delay line acts at the start of the period
     if p:
-        C[4, 1 + p] = 1.0
+        C[4, nx - 1 + p] = 1.0
     else:
         D[4, 0] = 1.0
     D[4, 1] = 1.0
@@ -187,7 +223,7 @@ def measured_matrices(model: AxisModel):
         start = max((s.stop for s in index.values()), default=0)
         index[name] = slice(start, start + n)
 
-    alloc("x", 2)
+    alloc("x", phi.shape[0])
     alloc("cmd", 1)
     alloc("ring", L)
     paths = {}
@@ -317,6 +353,12 @@ def rate_plant(model: AxisModel):
         return ct.ss(A, B[:, :1], C, D[[3, 1], :1], model.T, inputs="u",
                      outputs=["omega_m", "omega"], name="rate_axis")
     A, Bm = sampled_matrices(model)
+    if model.transmission is not None:  # the chain's common angle, found as with the chain
+        C = np.zeros((2, A.shape[0]))
+        C[:, 1] = 1.0
+        A, Bm, C = _without_angle(A, Bm, C)
+        return ct.ss(A, Bm, C, np.zeros((2, 1)), model.T, inputs="u",
+                     outputs=["omega_m", "omega"], name="rate_axis")
     C = np.zeros((2, A.shape[0] - 1))
     C[:, 0] = 1.0
     return ct.ss(A[1:, 1:], Bm[1:], C, np.zeros((2, 1)), model.T, inputs="u",
@@ -420,12 +462,104 @@ def design_pid(model: AxisModel, crossover_hz: float, phase_margin_deg: float,
 
 @dataclass(frozen=True)
 class CascadeGains:
-    """``ω_ref = K_p·e + K_pi·∫e`` [rad/s], ``τ = K_v·(ω_ref − ω) + K_vi·∫(ω_ref − ω)`` [N·m]."""
+    """``ω_ref = K_p·e + K_pi·∫e`` [rad/s], ``τ = K_v·e_f + K_vi·∫e_f`` [N·m], ``e_f`` the rate
+    error ``ω_ref − ω`` through the rate loop's ``filters`` (biquads ``(b0, b1, b2, a1, a2)`` at
+    the controller period, :func:`notch_biquad`, :func:`lowpass_biquad`; none: ``e_f = e_ω``)."""
 
     kp: float  # 1/s
     kpi: float  # 1/s²
     kv: float  # N·m·s/rad
     kvi: float  # N·m/rad
+    filters: tuple = ()
+
+
+# --------------------------------------------------------------------------------------------
+# The transmission's frequencies and the rate loop's filters
+
+def chain_frequencies(model: AxisModel) -> dict:
+    """The linear chain's resonances (its poles but the rigid body's, ``(Hz, ζ)``, lowest first)
+    and anti-resonances: the zeros of motor torque → hub rate (what the rate loop measures: the
+    structural modes' frequencies with the hub held, shifted by their damping) and of motor torque
+    → motor rate (``√(k/J_load)`` for a belt without modes). Empty lists for a rigid axis."""
+    out = {"resonances": [], "hub_antiresonances": [], "motor_antiresonances": []}
+    if model.transmission is None:
+        return out
+    ct = _ct()
+    A, B = chain_matrices(model)
+
+    def pairs(roots):
+        res = []
+        for r in roots:
+            r = complex(r)
+            if r.imag > 1e-9 * max(1.0, abs(r)):
+                res.append((abs(r) / (2 * math.pi), -r.real / abs(r)))
+        return sorted(res)
+
+    out["resonances"] = pairs(np.linalg.eigvals(A))
+    for key, row in (("hub_antiresonances", 1), ("motor_antiresonances", 3)):
+        C = np.zeros((1, A.shape[0]))
+        C[0, row] = 1.0
+        out[key] = pairs(ct.zeros(ct.ss(A, B[:, None], C, [[0.0]])))
+    return out
+
+
+def dominant_resonance(model: AxisModel) -> float:
+    """The chain's resonance [Hz] that stands highest above the rigid body in torque → hub rate:
+    the largest ``|G_flex(jω_r)/G_rigid(jω_r)|`` over the resonances (a mode whose pole sits on
+    its anti-resonance barely shows; the belt's resonance seen from the hub does). ``nan``: none."""
+    res = chain_frequencies(model)["resonances"]
+    if not res:
+        return float("nan")
+    A, B = chain_matrices(model)
+    n = A.shape[0]
+
+    def peak(hz):
+        s = 2j * math.pi * hz
+        g = np.linalg.solve(s * np.eye(n) - A, B)[1]
+        return abs(g * (model.J * s + model.b))
+
+    return max((f for f, _ in res), key=peak)
+
+
+def _tustin(num, den, T: float, prewarp: float):
+    d = _ct().c2d(_ct().tf(num, den), T, "tustin", prewarp_frequency=prewarp)
+    b = np.asarray(d.num[0][0], dtype=float)
+    a = np.asarray(d.den[0][0], dtype=float)
+    b, a = b / a[0], a / a[0]
+    return tuple(float(x) for x in (b[0], b[1], b[2], a[1], a[2]))
+
+
+def notch_biquad(hz: float, depth_db: float, width: float, T: float) -> tuple:
+    """A notch ``(s² + 2ζ_z·ω_n·s + ω_n²)/(s² + 2ζ_p·ω_n·s + ω_n²)`` at ``hz``: ``ζ_p = width/2``
+    (``width``: the notch's −3 dB band over its centre frequency, for a deep notch),
+    ``ζ_z = ζ_p·10^(−depth/20)`` (the gain at the centre), discretised with Tustin prewarped at
+    ``ω_n`` (so the centre and its depth are exact at the controller period)."""
+    wn = 2.0 * math.pi * hz
+    zp = 0.5 * width
+    zz = zp * 10.0 ** (-depth_db / 20.0)
+    return _tustin([1.0, 2.0 * zz * wn, wn * wn], [1.0, 2.0 * zp * wn, wn * wn], T, wn)
+
+
+def lowpass_biquad(hz: float, zeta: float, T: float) -> tuple:
+    """A second-order low-pass ``ω_n²/(s² + 2ζ·ω_n·s + ω_n²)``, Tustin prewarped at ``ω_n``."""
+    wn = 2.0 * math.pi * hz
+    return _tustin([wn * wn], [1.0, 2.0 * zeta * wn, wn * wn], T, wn)
+
+
+def filter_tf(filters, T: float):
+    """The rate loop's filters as one discrete transfer function (1 without filters)."""
+    ct = _ct()
+    F = ct.tf([1.0], [1.0], T)
+    for b0, b1, b2, a1, a2 in filters:
+        F = F * ct.tf([b0, b1, b2], [1.0, a1, a2], T)
+    return F
+
+
+def filter_response(filters, z: complex) -> complex:
+    out = 1.0 + 0j
+    for b0, b1, b2, a1, a2 in filters:
+        out *= (b0 * z * z + b1 * z + b2) / (z * z + a1 * z + a2)
+    return out
 
 
 def pi_tf(kp: float, ki: float, T: float):
@@ -438,11 +572,12 @@ def pi_tf(kp: float, ki: float, T: float):
 
 @functools.lru_cache(maxsize=512)  # design-time work: a sweep re-runs the same designs
 def design_cascade(model: AxisModel, rate_crossover_hz: float, rate_phase_margin_deg: float,
-                   position_crossover_hz: float, position_integral_ratio: float = 0.0
-                   ) -> CascadeGains:
+                   position_crossover_hz: float, position_integral_ratio: float = 0.0,
+                   filters: tuple = ()) -> CascadeGains:
     """Rate PI for ``rate_crossover_hz``/``rate_phase_margin_deg`` (exact, on the sampled rate
-    plant), then the position gain that puts the outer crossover at ``position_crossover_hz``
-    (outer integral corner ``position_integral_ratio·ω_p``, 0: a P position loop)."""
+    plant — with a transmission, the flexible chain — times the rate loop's ``filters``), then
+    the position gain that puts the outer crossover at ``position_crossover_hz`` (outer integral
+    corner ``position_integral_ratio·ω_p``, 0: a P position loop)."""
     T = model.T
     wv = 2.0 * math.pi * rate_crossover_hz
     wp = 2.0 * math.pi * position_crossover_hz
@@ -453,7 +588,7 @@ def design_cascade(model: AxisModel, rate_crossover_hz: float, rate_phase_margin
         raise WorkbenchError("controller.design: the position crossover must lie below the rate "
                              "crossover (typically 3–10× below)")
     z0 = np.exp(1j * wv * T)
-    G = response_at(rate_plant(model)[0, 0], wv)
+    G = response_at(rate_plant(model)[0, 0], wv) * filter_response(filters, z0)
     c_req = -np.exp(1j * math.radians(rate_phase_margin_deg)) / G
     beta = T / (z0 - 1.0)
     M = np.array([[1.0, beta.real], [0.0, beta.imag]])
@@ -463,11 +598,12 @@ def design_cascade(model: AxisModel, rate_crossover_hz: float, rate_phase_margin
             f"controller.design: no rate PI with positive gains gives {rate_phase_margin_deg:g}° "
             f"at {rate_crossover_hz:g} Hz on the {model.name or 'axis'} (K_v = {kv:.3g}, "
             f"K_vi = {kvi:.3g}); lower the rate phase margin")
-    outer = position_plant(model, float(kv), float(kvi))
+    outer = position_plant(model, float(kv), float(kvi), filters)
     z1 = np.exp(1j * wp * T)
     shape = 1.0 + position_integral_ratio * wp * T / (z1 - 1.0)
     kp = 1.0 / abs(shape * response_at(outer, wp))
-    return CascadeGains(float(kp), float(kp * position_integral_ratio * wp), float(kv), float(kvi))
+    return CascadeGains(float(kp), float(kp * position_integral_ratio * wp), float(kv), float(kvi),
+                        tuple(filters))
 
 
 def cascade_blocks(model: AxisModel, g: CascadeGains):
@@ -477,7 +613,8 @@ def cascade_blocks(model: AxisModel, g: CascadeGains):
     ct = _ct()
     T = model.T
     P = sampled_plant(model)
-    Cv = ct.ss(pi_tf(g.kv, g.kvi, T), inputs="e_w", outputs="u", name="rate_pi")
+    Cv = ct.ss(pi_tf(g.kv, g.kvi, T) * filter_tf(g.filters, T) if g.filters else
+               pi_tf(g.kv, g.kvi, T), inputs="e_w", outputs="u", name="rate_pi")
     Cp = ct.ss(pi_tf(g.kp, g.kpi, T), inputs="e", outputs="w_p", name="position")
     s_rate = ct.summing_junction(inputs=["w_ref", "-omega_m"], output="e_w", dt=T, name="s_rate")
     s_pos = ct.summing_junction(inputs=["r", "-theta_m"], output="e", dt=T, name="s_pos")
@@ -485,10 +622,10 @@ def cascade_blocks(model: AxisModel, g: CascadeGains):
     return P, Cv, Cp, s_rate, s_pos, s_ff
 
 
-def position_plant(model: AxisModel, kv: float, kvi: float):
+def position_plant(model: AxisModel, kv: float, kvi: float, filters: tuple = ()):
     """``θ_m/ω_ref`` with the rate loop closed (what the position loop controls)."""
     ct = _ct()
-    P, Cv, _, s_rate, _, _ = cascade_blocks(model, CascadeGains(1.0, 0.0, kv, kvi))
+    P, Cv, _, s_rate, _, _ = cascade_blocks(model, CascadeGains(1.0, 0.0, kv, kvi, filters))
     return ct.interconnect([P, Cv, s_rate], inputs="w_ref", outputs="theta_m",
                            check_unused=False)
 

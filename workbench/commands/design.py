@@ -130,6 +130,9 @@ def format_report(result: dict) -> str:
             rows.append(f"  reads {line}")
         gains = ", ".join(f"{k} = {_gain_text(v)}" for k, v in ax["gains"].items())
         rows.append(f"  gains: {gains}")
+        if ax.get("rate_filters"):
+            rows.append(f"  rate-loop filters: {'; '.join(ax['rate_filters'])}")
+        rows.extend(_transmission_lines(ax.get("transmission")))
         for r in ax["reports"]:
             rows.append(f"  {r.name} loop: {_loop_line(r)}")
             bw = f"  closed loop: bandwidth {_fmt(r.bandwidth_hz, ' Hz')}"
@@ -152,6 +155,25 @@ def format_report(result: dict) -> str:
     return "\n".join(rows)
 
 
+def _hz_list(pairs) -> str:
+    return ", ".join(f"{f:.4g} Hz (ζ {z:.3g})" for f, z in pairs) or "none"
+
+
+def _transmission_lines(tr) -> list[str]:
+    """The transmission's part of an axis: frequencies, the rate loop rigid and flexible, and
+    the warnings."""
+    if tr is None:
+        return []
+    rows = ["  transmission (linear: belt in contact, backlash and Coulomb friction left out): "
+            f"resonances {_hz_list(tr['resonances'])}; anti-resonances, torque → hub rate "
+            f"{_hz_list(tr['hub_antiresonances'])}, torque → motor rate "
+            f"{_hz_list(tr['motor_antiresonances'])}",
+            f"  rate loop on the rigid plant (same gains): {_loop_line(tr['rigid_rate'])}",
+            f"  rate loop on the flexible plant: {_loop_line(tr['flexible_rate'])}"]
+    rows.extend(f"  WARNING: {w}" for w in tr["warnings"])
+    return rows
+
+
 def _gain_text(v) -> str:
     if isinstance(v, list):
         return "[" + ", ".join(_gain_text(x) for x in v) + "]"
@@ -167,8 +189,13 @@ def to_json(result: dict) -> dict:
     out = {k: v for k, v in result.items() if k != "axes"}
     out["axes"] = {}
     for name, ax in result["axes"].items():
-        entry = {k: v for k, v in ax.items() if k not in ("reports", "input", "isolation_model")}
+        entry = {k: v for k, v in ax.items()
+                 if k not in ("reports", "input", "isolation_model", "transmission")}
         entry["loops"] = [r.as_dict() for r in ax["reports"]]
+        tr = ax.get("transmission")
+        if tr is not None:
+            entry["transmission"] = {k: (v.as_dict() if hasattr(v, "as_dict") else v)
+                                     for k, v in tr.items()}
         if ax.get("input") is not None:
             entry["plant_input_loop"] = ax["input"].as_dict()
         out["axes"][name] = entry
