@@ -489,9 +489,10 @@ def chain_frequencies(model: AxisModel) -> dict:
 
     def pairs(roots):
         res = []
+        scale = max([abs(complex(r)) for r in roots], default=1.0)
         for r in roots:
-            r = complex(r)
-            if r.imag > 1e-9 * max(1.0, abs(r)):
+            r = complex(r)  # the rigid body's double pole at 0 may split to round-off
+            if r.imag > 1e-9 * max(1.0, abs(r)) and abs(r) > 1e-6 * scale:
                 res.append((abs(r) / (2 * math.pi), -r.real / abs(r)))
         return sorted(res)
 
