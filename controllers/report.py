@@ -510,6 +510,12 @@ def reachable_rate_crossover(model: AxisModel, phase_margin_deg: float, requeste
     return float(lo)
 
 
+def _unstable_hz(poles, T: float) -> str:
+    hz = sorted({round(abs(np.log(complex(z))) / T / (2 * math.pi), 1) for z in poles
+                 if abs(z) >= 1.0})
+    return ", ".join(f"{f:g}" for f in hz)
+
+
 def transmission_report(model: AxisModel, g: CascadeGains, phase_margin_deg: float,
                         rate_crossover_hz: float, design_filters: tuple | None) -> dict:
     """What the design sees of an axis's transmission: the chain's resonances and
@@ -529,8 +535,10 @@ def transmission_report(model: AxisModel, g: CascadeGains, phase_margin_deg: flo
            "reachable_rate_crossover_hz": None, "phase_margin_target_deg": target,
            "gain_margin_target_db": GAIN_MARGIN_TARGET_DB}
     if not rate_loop_ok(flexible, target):
-        if not math.isfinite(flexible.sensitivity_peak_db):
-            why = "the closed rate loop is UNSTABLE on the flexible plant"
+        if not (math.isfinite(flexible.sensitivity_peak_db)
+                and bool(np.all(np.abs(flexible.poles) < 1.0))):
+            why = (f"the closed rate loop is UNSTABLE on the flexible plant (its poles at "
+                   f"{_unstable_hz(flexible.poles, flexible.closed.dt)} Hz)")
         else:
             why = (f"on the flexible plant the rate loop has {flexible.phase_margin_deg:.1f}° "
                    f"phase margin (target {target:.3g}°) and "

@@ -131,13 +131,14 @@ def test_the_notch_moves_the_margins_as_designed_and_the_loop_runs_them():
         ', notch_hz="auto"', "")]), [0])["axes"]["azimuth"]
     assert "notch 70.78 Hz" in notched["rate_filters"][0]
     tr_n, tr_p = notched["transmission"], plain["transmission"]
-    assert math.isinf(tr_p["flexible_rate"].sensitivity_peak_db)  # unstable without
-    assert math.isfinite(tr_n["flexible_rate"].sensitivity_peak_db)
+    assert np.any(np.abs(tr_p["flexible_rate"].poles) >= 1.0)  # unstable without
+    assert np.all(np.abs(tr_n["flexible_rate"].poles) < 1.0)
     assert tr_n["flexible_rate"].upper_gain_margin_db >= 6.0
     assert tr_n["warnings"] == [] and tr_p["warnings"]
     loop = notched["input"]
     for f in (loop.sensitivity_peak_hz, 70.78):
         sim = _swept([*LINEAR, *NOTCHED], f)
+        print(f"notched: ΔS at {f:.4g} Hz = {sim - _designed_db(notched, f):.3f} dB")
         assert sim == pytest.approx(_designed_db(notched, f), abs=1.0), f"at {f:.3g} Hz"
 
 
@@ -150,8 +151,8 @@ def test_an_unreachable_crossover_warns_with_the_highest_reachable_one():
     highest crossover that keeps the margins, and a design there keeps them."""
     ax = design_report(wb.load(STATION, LINEAR), [0])["axes"]["azimuth"]
     tr = ax["transmission"]
-    assert math.isinf(tr["flexible_rate"].sensitivity_peak_db)
-    assert math.isfinite(tr["rigid_rate"].sensitivity_peak_db)
+    assert np.any(np.abs(tr["flexible_rate"].poles) >= 1.0)
+    assert np.all(np.abs(tr["rigid_rate"].poles) < 1.0)
     (text,) = tr["warnings"]
     assert text.startswith("rate crossover 40 Hz is out of reach of the transmission")
     best = tr["reachable_rate_crossover_hz"]
