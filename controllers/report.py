@@ -531,14 +531,15 @@ def transmission_report(model: AxisModel, g: CascadeGains, phase_margin_deg: flo
     rigid = rate_loop_report(replace(model, transmission=None), g)
     flexible = rate_loop_report(model, g)
     target = min(phase_margin_deg, rigid.phase_margin_deg)
-    out = {**freqs, "rigid_rate": rigid, "flexible_rate": flexible, "warnings": [],
+    warnings_: list[str] = []
+    out: dict = {**freqs, "rigid_rate": rigid, "flexible_rate": flexible, "warnings": warnings_,
            "reachable_rate_crossover_hz": None, "phase_margin_target_deg": target,
            "gain_margin_target_db": GAIN_MARGIN_TARGET_DB}
     if not rate_loop_ok(flexible, target):
         if not (math.isfinite(flexible.sensitivity_peak_db)
                 and bool(np.all(np.abs(flexible.poles) < 1.0))):
             why = (f"the closed rate loop is UNSTABLE on the flexible plant (its poles at "
-                   f"{_unstable_hz(flexible.poles, flexible.closed.dt)} Hz)")
+                   f"{_unstable_hz(flexible.poles, model.T)} Hz)")
         else:
             why = (f"on the flexible plant the rate loop has {flexible.phase_margin_deg:.1f}° "
                    f"phase margin (target {target:.3g}°) and "
@@ -561,7 +562,7 @@ def transmission_report(model: AxisModel, g: CascadeGains, phase_margin_deg: flo
                      if best > 0 else "; no rate crossover from 1 Hz up keeps them")
             if not design_filters:
                 text += " (without filters: try notch_hz = \"auto\" or lowpass_hz)"
-        out["warnings"].append(text)
+        warnings_.append(text)
     return out
 
 

@@ -481,7 +481,8 @@ def chain_frequencies(model: AxisModel) -> dict:
     and anti-resonances: the zeros of motor torque → hub rate (what the rate loop measures: the
     structural modes' frequencies with the hub held, shifted by their damping) and of motor torque
     → motor rate (``√(k/J_load)`` for a belt without modes). Empty lists for a rigid axis."""
-    out = {"resonances": [], "hub_antiresonances": [], "motor_antiresonances": []}
+    out: dict[str, list[tuple[float, float]]] = {
+        "resonances": [], "hub_antiresonances": [], "motor_antiresonances": []}
     if model.transmission is None:
         return out
     ct = _ct()
