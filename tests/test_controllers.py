@@ -436,6 +436,10 @@ CASCADE_CASES = [
     ({"rate_source": "gyro", "feedforward": "reference", "rate_limit_deg_s": 20.0}, True),
     ({"rate_source": "gyro", "base_gyro": None}, False),  # no base gyro: inertial, no ff
     ({"rate_source": "estimator", "design": {"position_integral_ratio": 0.1}}, True),
+    # the rate loop's biquads (a notch and a low-pass on the rate error)
+    ({"rate_source": "estimator", "design": {"rate_crossover_hz": 20.0, "notch_hz": 60.0,
+                                             "rate_phase_margin_deg": 45.0,
+                                             "lowpass_hz": 300.0}}, True),
 ]
 
 
