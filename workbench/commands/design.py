@@ -6,7 +6,9 @@ their delays), the gains, the gain and phase margins, crossover and sensitivity 
 loop and of the whole loop broken at the plant input, the closed-loop poles and bandwidth, and
 the base-motion isolation (vehicle rotation → pointing error) — all on the linear axis model
 ``J θ̈ + b θ̇ = τ`` (Coulomb friction ignored) sampled at the controller rate with its
-computation delay and its measurement chain (:mod:`controllers.synthesis`,
+computation delay and its measurement chain — with ``[antenna.transmission]``, for the cascade,
+the linear flexible chain (resonances, rigid vs flexible rate-loop margins, a warning with the
+highest reachable rate crossover; ``docs/transmission.md``) — (:mod:`controllers.synthesis`,
 :mod:`controllers.report`; ``docs/control-design.md``). ``--plot FILE.png`` writes the loops'
 Bode diagrams, the sensitivity, the closed-loop step responses and the isolation; ``--json``
 prints the same numbers as JSON.
@@ -30,7 +32,10 @@ def add_parser(subparsers):
     p = subparsers.add_parser("design",
                               help="controller design report: gains, margins, poles, plots",
                               description="Design (or check) the scenario's controller on the "
-                              "axis model J s² + b s (viscous friction kept, Coulomb ignored), "
+                              "axis model J s² + b s (viscous friction kept, Coulomb ignored; "
+                              "with [antenna.transmission], the cascade on the linear flexible "
+                              "chain, with its resonances, rigid vs flexible margins and a "
+                              "warning when the rate crossover is out of reach), "
                               "sampled at its rate with its computation delay and the latency "
                               "and bandwidth of the sensors and estimator it reads: print gains, "
                               "gain and phase margins, crossover, sensitivity peak, closed-loop "
@@ -121,7 +126,9 @@ def format_report(result: dict) -> str:
     rows = [f"{result['scenario']}: controller {result['controller']} at "
             f"{result['rate_hz']:g} Hz, computation delay {delay * 1e3:g} ms ({what}) — linear "
             f"axis model J·θ̈ + b·θ̇ = τ (Coulomb friction ignored), sampled (ZOH), with the "
-            f"delays of the sensors and estimator it reads"]
+            f"delays of the sensors and estimator it reads"
+            + ("; with the transmission's linear chain in place of J (see each axis)"
+               if any(ax.get("transmission") for ax in result["axes"].values()) else "")]
     for name, ax in result["axes"].items():
         rows.append("")
         rows.append(f"{name}: J = {ax['J_kg_m2']:g} kg·m², b = {ax['b_nms']:g} N·m·s, "
