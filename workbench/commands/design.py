@@ -6,7 +6,9 @@ their delays), the gains, the gain and phase margins, crossover and sensitivity 
 loop and of the whole loop broken at the plant input, the closed-loop poles and bandwidth, and
 the base-motion isolation (vehicle rotation → pointing error) — all on the linear axis model
 ``J θ̈ + b θ̇ = τ`` (Coulomb friction ignored) sampled at the controller rate with its
-computation delay and its measurement chain (:mod:`controllers.synthesis`,
+computation delay and its measurement chain — with ``[antenna.transmission]``, for the cascade,
+the linear flexible chain (resonances, rigid vs flexible rate-loop margins, a warning with the
+highest reachable rate crossover; ``docs/transmission.md``) — (:mod:`controllers.synthesis`,
 :mod:`controllers.report`; ``docs/control-design.md``). ``--plot FILE.png`` writes the loops'
 Bode diagrams, the sensitivity, the closed-loop step responses and the isolation; ``--json``
 prints the same numbers as JSON.
@@ -30,7 +32,10 @@ def add_parser(subparsers):
     p = subparsers.add_parser("design",
                               help="controller design report: gains, margins, poles, plots",
                               description="Design (or check) the scenario's controller on the "
-                              "axis model J s² + b s (viscous friction kept, Coulomb ignored), "
+                              "axis model J s² + b s (viscous friction kept, Coulomb ignored; "
+                              "with [antenna.transmission], the cascade on the linear flexible "
+                              "chain, with its resonances, rigid vs flexible margins and a "
+                              "warning when the rate crossover is out of reach), "
                               "sampled at its rate with its computation delay and the latency "
                               "and bandwidth of the sensors and estimator it reads: print gains, "
                               "gain and phase margins, crossover, sensitivity peak, closed-loop "
@@ -121,7 +126,9 @@ def format_report(result: dict) -> str:
     rows = [f"{result['scenario']}: controller {result['controller']} at "
             f"{result['rate_hz']:g} Hz, computation delay {delay * 1e3:g} ms ({what}) — linear "
             f"axis model J·θ̈ + b·θ̇ = τ (Coulomb friction ignored), sampled (ZOH), with the "
-            f"delays of the sensors and estimator it reads"]
+            f"delays of the sensors and estimator it reads"
+            + ("; with the transmission's linear chain in place of J (see each axis)"
+               if any(ax.get("transmission") for ax in result["axes"].values()) else "")]
     for name, ax in result["axes"].items():
         rows.append("")
         rows.append(f"{name}: J = {ax['J_kg_m2']:g} kg·m², b = {ax['b_nms']:g} N·m·s, "
@@ -130,6 +137,9 @@ def format_report(result: dict) -> str:
             rows.append(f"  reads {line}")
         gains = ", ".join(f"{k} = {_gain_text(v)}" for k, v in ax["gains"].items())
         rows.append(f"  gains: {gains}")
+        if ax.get("rate_filters"):
+            rows.append(f"  rate-loop filters: {'; '.join(ax['rate_filters'])}")
+        rows.extend(_transmission_lines(ax.get("transmission")))
         for r in ax["reports"]:
             rows.append(f"  {r.name} loop: {_loop_line(r)}")
             bw = f"  closed loop: bandwidth {_fmt(r.bandwidth_hz, ' Hz')}"
@@ -152,6 +162,25 @@ def format_report(result: dict) -> str:
     return "\n".join(rows)
 
 
+def _hz_list(pairs) -> str:
+    return ", ".join(f"{f:.4g} Hz (ζ {z:.3g})" for f, z in pairs) or "none"
+
+
+def _transmission_lines(tr) -> list[str]:
+    """The transmission's part of an axis: frequencies, the rate loop rigid and flexible, and
+    the warnings."""
+    if tr is None:
+        return []
+    rows = ["  transmission (linear: belt in contact, backlash and Coulomb friction left out): "
+            f"resonances {_hz_list(tr['resonances'])}; anti-resonances, torque → hub rate "
+            f"{_hz_list(tr['hub_antiresonances'])}, torque → motor rate "
+            f"{_hz_list(tr['motor_antiresonances'])}",
+            f"  rate loop on the rigid plant (same gains): {_loop_line(tr['rigid_rate'])}",
+            f"  rate loop on the flexible plant: {_loop_line(tr['flexible_rate'])}"]
+    rows.extend(f"  WARNING: {w}" for w in tr["warnings"])
+    return rows
+
+
 def _gain_text(v) -> str:
     if isinstance(v, list):
         return "[" + ", ".join(_gain_text(x) for x in v) + "]"
@@ -167,8 +196,13 @@ def to_json(result: dict) -> dict:
     out = {k: v for k, v in result.items() if k != "axes"}
     out["axes"] = {}
     for name, ax in result["axes"].items():
-        entry = {k: v for k, v in ax.items() if k not in ("reports", "input", "isolation_model")}
+        entry = {k: v for k, v in ax.items()
+                 if k not in ("reports", "input", "isolation_model", "transmission")}
         entry["loops"] = [r.as_dict() for r in ax["reports"]]
+        tr = ax.get("transmission")
+        if tr is not None:
+            entry["transmission"] = {k: (v.as_dict() if hasattr(v, "as_dict") else v)
+                                     for k, v in tr.items()}
         if ax.get("input") is not None:
             entry["plant_input_loop"] = ax["input"].as_dict()
         out["axes"][name] = entry
