@@ -28,7 +28,8 @@ def summarise(res: SweepResult, sort: str, maximize: bool = False, top: int = 10
     by_point: dict[int, list[dict]] = {}
     for (p, _), row in res.rows.items():
         by_point.setdefault(p, []).append(row)
-    ranked, lost = [], []
+    ranked: list[dict[str, Any]] = []
+    lost: list[dict[str, Any]] = []
     for p, rows in by_point.items():
         ok = [r for r in rows if r.get("status") == "ok"]
         if res.closed_loop:  # seeds that never acquired: their tracking KPIs mean nothing
@@ -55,7 +56,7 @@ def summarise(res: SweepResult, sort: str, maximize: bool = False, top: int = 10
                 entry[k] = sum(kv) / len(kv) if kv else None
         ranked.append(entry)
     ranked.sort(key=lambda e: e[sort], reverse=maximize)
-    lost.sort(key=lambda e: e["point"])  # rows arrive in completion order
+    lost.sort(key=lambda e: int(e["point"]))  # rows arrive in completion order
     return (ranked + lost)[:top]
 
 
