@@ -16,6 +16,7 @@ import math
 import numpy as np
 import pytest
 from scipy.linalg import expm
+from sine_fit import fit_sinusoid
 
 import workbench as wb
 from controllers.common import AxisModel, Measurement, SensorPath
@@ -35,15 +36,6 @@ SLOWER = ["controller.position_gain_per_s=17.23",
 SETTLE_S = 6.0  # acquisition from the stow pose (≈ 4.7 s) before the fit
 
 
-def _fit(t, y, f):
-    """Complex amplitude of ``y`` at ``f`` (``y ≈ Re(c·e^{jωt})``): least squares on cos, sin,
-    an offset and a trend."""
-    X = np.column_stack([np.cos(2 * np.pi * f * t), np.sin(2 * np.pi * f * t), np.ones(t.size),
-                         t - t.mean()])
-    c = np.linalg.lstsq(X, y, rcond=None)[0]
-    return c[0] - 1j * c[1]
-
-
 def _swept_sensitivity(sets, f, axis=0, amplitude=0.3):
     """|S| at the plant input of the simulated loop at ``f``: applied torque over the injected
     one (both at the plant input, after the command's delay), in dB."""
@@ -54,7 +46,7 @@ def _swept_sensitivity(sets, f, axis=0, amplitude=0.3):
                                 'input.kind="harmonic"', f"input.amplitude_nm={amp}",
                                 f"input.frequency_hz={f!r}"])
     sel = r.t >= SETTLE_S
-    tau = _fit(r.t[sel], r.signals["tau"][sel, axis], f)
+    tau = fit_sinusoid(r.t[sel], r.signals["tau"][sel, axis], f)
     return tau / (-1j * amplitude)  # d = A·sin(ωt) = Re(−jA·e^{jωt})
 
 
@@ -201,8 +193,8 @@ def test_the_designed_isolation_is_the_simulated_one(case):
     assert ax["isolation"]["isolation_db"][2] == pytest.approx(designed)  # 0.5 Hz, as printed
     r = wb.simulate(SHIP, sets=sets)
     sel = r.t >= 8.0
-    yaw = _fit(r.t[sel], np.unwrap(r.signals["vehicle_rpy"][sel, 2]), f)
-    q = _fit(r.t[sel], np.unwrap(r.q[sel, 0]), f)
+    yaw = fit_sinusoid(r.t[sel], np.unwrap(r.signals["vehicle_rpy"][sel, 2]), f)
+    q = fit_sinusoid(r.t[sel], np.unwrap(r.q[sel, 0]), f)
     assert abs(yaw) == pytest.approx(math.radians(5.0), rel=1e-3)
     simulated = 20 * math.log10(abs(1.0 + q / yaw))  # inertial azimuth = joint + vehicle yaw
     assert simulated == pytest.approx(designed, abs=0.5)

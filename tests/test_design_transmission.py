@@ -16,6 +16,7 @@ import math
 
 import numpy as np
 import pytest
+from sine_fit import fit_sinusoid
 
 import workbench as wb
 from controllers.common import AxisModel
@@ -38,15 +39,6 @@ NOTCHED = ['controller.design={rate_crossover_hz=8.0, position_crossover_hz=1.6,
 SETTLE_S = 2.0
 
 
-def _fit(t, y, f):
-    """Complex amplitude of ``y`` at ``f`` (``y ≈ Re(c·e^{jωt})``): least squares on cos, sin,
-    an offset and a trend."""
-    X = np.column_stack([np.cos(2 * np.pi * f * t), np.sin(2 * np.pi * f * t), np.ones(t.size),
-                         t - t.mean()])
-    c = np.linalg.lstsq(X, y, rcond=None)[0]
-    return c[0] - 1j * c[1]
-
-
 def _swept(sets, f, amplitude=1.0, periods=20):
     """|S| at the plant input of the simulated loop (azimuth) at ``f``: the applied torque over
     the injected one, in dB."""
@@ -56,7 +48,7 @@ def _swept(sets, f, amplitude=1.0, periods=20):
                                    f"input.amplitude_nm=[{amplitude!r},0.0,0.0]",
                                    f"input.frequency_hz={f!r}"])
     sel = r.t >= SETTLE_S
-    tau = _fit(r.t[sel], r.signals["tau"][sel, 0], f)
+    tau = fit_sinusoid(r.t[sel], r.signals["tau"][sel, 0], f)
     return 20 * math.log10(abs(tau / (-1j * amplitude)))
 
 

@@ -131,11 +131,9 @@ def overlay_plot(runs: list[dict], path) -> Path:
     lin.legend(fontsize=8, loc="upper right")
     log.set_xlabel("time [s]")
     fig.suptitle("true pointing error per log")
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    from workbench.io.plots import save_figure
+
+    return save_figure(fig, path)
 
 
 def main(logs: list[str], plot=None, as_json=False, force=False) -> int:

@@ -299,8 +299,9 @@ def plot_report(result: dict, path) -> None:
             if a_.get_legend_handles_labels()[0]:
                 a_.legend(fontsize=8)
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    from workbench.io.plots import save_figure
+
+    save_figure(fig, path)
 
 
 def main(scenario_path, axis=None, plot=None, sets=(), as_json=False, force=False) -> int:

@@ -89,11 +89,19 @@ def run_figure(result, path=None):
     p95 = result.kpis.get("pointing_error_p95_deg")
     fig.suptitle("pointing error p95 (tracking) " + (f"{p95:.3g}°" if p95 is not None else "—"))
     if path is not None:
-        path = Path(path)
-        path.parent.mkdir(parents=True, exist_ok=True)
-        fig.savefig(path, dpi=110)
-        plt.close(fig)
+        save_figure(fig, path)
     return fig
+
+
+def save_figure(fig, path) -> Path:
+    """``fig`` as a PNG at ``path`` (its folder made), closed: every figure the tool writes."""
+    import matplotlib.pyplot as plt
+
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
 
 
 def _angle_estimates(result) -> dict:

@@ -113,10 +113,9 @@ def plot(traces: dict, path: Path) -> Path:
     axes[0].legend(loc="upper right", fontsize=8)
     axes[-1].set_xlabel("time [s]")
     fig.suptitle("estimated − true joint angle, same sensor data for every estimator")
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    from workbench.io.plots import save_figure
+
+    return save_figure(fig, path)
 
 
 # ----------------------------------------------------------------------------------------------
@@ -273,10 +272,9 @@ def plot_attitude(traces: dict, path: Path, title: str) -> Path:
         ax.legend(loc="upper right", fontsize=8)
     axes[-1].set_xlabel("time [s]")
     fig.suptitle(title)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    from workbench.io.plots import save_figure
+
+    return save_figure(fig, path)
 
 
 def main(scenario_path, names, seeds=1, sets=(), plot_path=None, as_json=False,

@@ -417,14 +417,11 @@ def bar_chart(summary: list[dict], path, title: str = "") -> Path:
     """Grouped bar chart: one group per combination, one bar per KPI (its mean over seeds written
     on it, ``n/a`` where no seed had a value), std over seeds as error bars; one panel per
     :data:`PLOT_PANELS` entry that has data."""
-    import matplotlib.pyplot as plt
 
     fig = figure(summary, title)
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    from workbench.io.plots import save_figure
+
+    return save_figure(fig, path)
 
 
 def main(scenario_path, estimators, controllers, seeds=1, sets=(), plot=None,

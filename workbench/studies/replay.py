@@ -326,10 +326,9 @@ def plot_attitudes(cols: dict, path: Path, title: str) -> Path:
     axes[0].legend(loc="upper right", fontsize=8, ncol=len(names))
     axes[-1].set_xlabel("time [s]")
     fig.suptitle(title)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    from workbench.io.plots import save_figure
+
+    return save_figure(fig, path)
 
 
 def main(path, estimators, fmt=None, as_json=False, sets=(), recover=False, export=None,

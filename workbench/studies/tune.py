@@ -170,7 +170,6 @@ def history_plot(study, path: Path, objective: str, default=None) -> Path:
     import matplotlib
 
     matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
     import optuna
 
     with warnings.catch_warnings():
@@ -184,9 +183,9 @@ def history_plot(study, path: Path, objective: str, default=None) -> Path:
     fig = cast("Figure", ax.figure)  # the axes optuna drew on a figure of its own
     fig.set_size_inches(8, 4.5)
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    from workbench.io.plots import save_figure
+
+    return save_figure(fig, path)
 
 
 def main(scenario, *, params, objective="pointing_error_p95_deg", maximize=False, trials=50,
