@@ -181,4 +181,6 @@ def test_a_sigterm_inside_a_storage_write_leaves_no_trial_running(tmp_path, caps
     study = optuna.load_study(study_name="ship_tracking-pointing_error_p95_deg",
                               storage=f"sqlite:///{tmp_path / 'study.db'}")
     states = [t.state.name for t in study.trials]
-    assert states.count("COMPLETE") == 2 and "RUNNING" not in states, states
+    # why a trial failed (a run's error, or the interruption), so a failure here explains itself
+    errors = [t.user_attrs.get("error") for t in study.trials]
+    assert states.count("COMPLETE") == 2 and "RUNNING" not in states, (states, errors)
