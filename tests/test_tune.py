@@ -13,6 +13,11 @@ SHIP = str(Path(__file__).resolve().parents[1] / "scenarios" / "ship_tracking.to
 PARAMS = ["--param", "controller.design.rate_crossover_hz=20:60:log",
           "--param", "controller.design.position_crossover_hz=2:10"]
 SHORT = ["--set", "duration_s=3"]
+# Crossovers every draw can be designed at (above ~55 Hz the rate PI cannot give its 60° of phase
+# margin: that trial is told FAIL), with a fixed sampler seed: for the tests of signals, whose
+# trial counts must not depend on the draws.
+FEASIBLE = ["--param", "controller.design.rate_crossover_hz=20:40:log",
+            "--param", "controller.design.position_crossover_hz=2:8", "--seed", "1"]
 
 
 def tune(capsys, out, *args):
@@ -97,7 +102,7 @@ def test_sigterm_keeps_the_study_and_exits_143(tmp_path):
     import time
 
     db = tmp_path / "study.db"
-    proc = subprocess.Popen([sys.executable, "-m", "workbench", "tune", SHIP, *PARAMS,
+    proc = subprocess.Popen([sys.executable, "-m", "workbench", "tune", SHIP, *FEASIBLE,
                              "--set", "duration_s=10", "--trials", "500", "--batch", "2",
                              "--workers", "2", "--out", str(tmp_path), "--no-progress"],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
@@ -171,7 +176,7 @@ def test_a_sigterm_inside_a_storage_write_leaves_no_trial_running(tmp_path, caps
 
     event.listen(Session, "after_flush", kill_in_transaction)
     try:
-        code = main(["tune", SHIP, *PARAMS, "--set", "duration_s=1", "--trials", "6",
+        code = main(["tune", SHIP, *FEASIBLE, "--set", "duration_s=1", "--trials", "6",
                      "--batch", "2", "--workers", "1", "--out", str(tmp_path), "--no-progress"])
     finally:
         event.remove(Session, "after_flush", kill_in_transaction)
