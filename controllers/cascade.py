@@ -224,7 +224,8 @@ SPEC = Spec(params=Fields(T=1, phi=4, wf=1, dh=DH_SIZE, axes=3 * AXIS.size),
                     Input("gyro", 3, "sensors.{gyro}", optional=True),
                     Input("base", 3, "sensors.{base_gyro}", optional=True),
                     Input("tracker_rate", 3, "", optional=True)),
-            outputs=(Output(columns=COLUMNS, diagnostic=True), TORQUE))
+            outputs=(Output(columns=COLUMNS, unit={"error": "rad", "rate": "rad/s", "torque_i": "N·m"},
+                            diagnostic=True), TORQUE))
 """Inputs: the measured joint rate (``rate``, or reconstructed from the dish ``gyro``), the base
 gyro (absent: −1)."""
 P, S, I = SPEC.P, SPEC.S, SPEC.I

@@ -140,7 +140,9 @@ SPEC = Spec(params=Fields(T=1, phi=4, wf=1), state=Fields(init=1),
             ints=Fields(n=1, observer=1, anti_windup=1, feedforward=1, friction=1),
             inputs=(REFERENCE, Input("angle", 3, "sensors.{encoder}"),
                     Input("rate", 3, "estimator:rate", optional=True)),
-            outputs=(Output(columns=COLUMNS, diagnostic=True), TORQUE),
+            outputs=(Output(columns=COLUMNS, unit={"angle": "rad", "rate": "rad/s", "error": "rad",
+                                                   "integral": "rad·s", "ff": "N·m"}, diagnostic=True),
+                     TORQUE),
             scored=(Scored("angle", "q", angle=True), Scored("rate", "qd")))
 """Parameters: T, the reference filter's Φ (4) and ω_f, then per axis a block of
 :func:`axis_floats` ``(n)``: K (n+1), M (n), Φ (n×n), Γ (n), τ_max, J, b, T_c, width — ``n`` the

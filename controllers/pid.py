@@ -164,7 +164,8 @@ SPEC = Spec(params=Fields(T=1, phi=4, wf=1, axes=3 * AXIS.size),
             state=Fields(init=1, axes=3 * AXIS_STATE.size),
             ints=Fields(anti_windup=1, feedforward=1, friction=1),
             inputs=(REFERENCE, Input("angle", 3, "estimator:angle")),
-            outputs=(Output(columns=COLUMNS, unit="", diagnostic=True), TORQUE))
+            outputs=(Output(columns=COLUMNS, unit={"error": "rad", "p": "N·m", "i": "N·m", "d": "N·m",
+                                                   "ff": "N·m"}, diagnostic=True), TORQUE))
 """Parameters: T, the reference filter's Φ (4) and ω_f, then :data:`AXIS` per axis."""
 P, S, I = SPEC.P, SPEC.S, SPEC.I
 A, AS = AXIS.at, AXIS_STATE.at

@@ -48,7 +48,7 @@ import numpy as np
 from pydantic import Field
 
 from workbench import AXES
-from workbench.components import Fields, Input, Output, Scored
+from workbench.components import FLAG, Fields, Input, Output, Scored
 from workbench.components.schema import Positive, Section
 from workbench.errors import WorkbenchError
 from workbench.models.kinematics_nb import chain_frames, solve_axes
@@ -58,7 +58,8 @@ COLUMNS = (tuple(f"angle_{a}" for a in AXES) + tuple(f"rate_{a}" for a in AXES)
            + ("health_gyro", "health_encoder"))
 INPUTS = (Input("encoder", 3, "sensors.{encoder}"), Input("gyro", 3, "sensors.{gyro}"),
           Input("base_gyro", 3, "sensors.{base_gyro}", optional=True))
-OUTPUTS = (Output(columns=COLUMNS),)
+OUTPUTS = (Output(columns=COLUMNS, unit={"angle": "rad", "rate": "rad/s", "bias": "rad/s",
+                                         "var_angle": "rad²", "health": FLAG}),)
 SCORED = (Scored("angle", "q", angle=True), Scored("rate", "qd"))
 """What the runner scores the estimates against (joint angles and rates)."""
 

@@ -67,6 +67,7 @@ from estimators._specs import gyro_bias_sigma, gyro_noise
 from estimators.attitude.quaternion import _euler, _qexp, _qmul, _quat_of_euler
 from workbench.components import (
     ESTIMATORS,
+    FLAG,
     STEP_SIGNATURE,
     Fields,
     Input,
@@ -122,7 +123,8 @@ SPEC = Spec(params=Fields(k_angle=3, k_bias=3, dt=1, gate=3, realign=1,
             ints=Fields(every_ins=1, nlat=1, check_stale=1),
             inputs=(Input("ins", 3, "sensors.{ins}", columns=("roll", "pitch", "yaw")),
                     Input("gyro", 3, "sensors.{gyro}")),
-            outputs=(Output(columns=COLUMNS),),
+            outputs=(Output(columns=COLUMNS, unit={"attitude": "rad", "rate": "rad/s", "sigma": "rad",
+                                                   "aided": FLAG, "age": "s"}),),
             scored=(Scored("attitude", "vehicle_rpy", angle=True),))
 """Parameters: the angle and bias gains per world axis (x, y: tilt; z: heading), the period, the
 gate as ``1/g²`` per world axis (``g`` [rad]: a spike when ``Σ δ_a²/g_a² > 1``), the

@@ -103,6 +103,7 @@ import numpy as np
 from estimators._riccati import steady_state
 from workbench.components import (
     ESTIMATORS,
+    FLAG,
     STEP_SIGNATURE,
     Fields,
     Input,
@@ -211,7 +212,9 @@ SPEC = Spec(params=Fields(sat=SAT_SIZE, site=3, dh=DH_SIZE, R_ap=9, Tb=1, lag_a=
                     Input("attitude", 3, "", columns=("roll", "pitch", "yaw")),
                     Input("angles", 3, ""),
                     Input("velocity", 3, "", optional=True)),
-            outputs=(Output(columns=COLUMNS, unit="rad; dB-Hz; 0/1; mode"),))
+            outputs=(Output(columns=COLUMNS, unit={
+                "offset": "rad", "bias": "rad", "sigma": "rad", "drift": "rad/s", "meas": "rad",
+                "cn0_dbhz": "dB-Hz", "locked": FLAG, "mode": "1", "los": "1"}),))
 """Parameters: the satellite as the terminal knows it, the site and the tracker's period (the
 prediction, as the tracker makes it); the DH table and the aperture rotation R_DA (dish ←
 aperture); the beacon period, its lag's e^{−T/τ}; the level curvature κ [dB/rad²] and the

@@ -28,6 +28,7 @@ FRAMES = {"vehicle": "world/vehicle", "azimuth": "world/vehicle/azimuth",
           "elevation": "world/vehicle/azimuth/cross_level/elevation", "line_of_sight": "world/line_of_sight"}
 DISH = "world/vehicle/azimuth/cross_level/elevation/dish"
 ORANGE, GREEN = (255, 153, 26), (51, 230, 76)  # scene colours of the azimuth turntable and the line of sight
+DECISIONS = "terminal decisions (one lane per flag: low 0, high 1)"
 
 
 @pytest.fixture(scope="module")
@@ -168,8 +169,9 @@ def test_layout_has_the_panels(rrd):
     assert set(panels["azimuth angle [deg]"]) == {"/run/run/signals/joints/q_azimuth_deg",
                                                   "/run/run/signals/joints/command/q_azimuth_deg"}
     # every further topic of the run (sensors, estimator, tracker, controller) gets its own panel
-    extra = {name for name in panels if name.startswith("/")}
+    extra = {name.split(" [")[0] for name in panels if name.startswith("/")}
     assert {"/sensors/gyro", "/estimator", "/tracker", "/controller"} <= extra
+    assert "/sensors/gyro [deg/s]" in panels and "/controller [N·m]" in panels  # named by their unit
 
 
 def test_two_logs_overlay_and_extra_topics_get_panels(run_log, tmp_path):
@@ -291,8 +293,9 @@ def test_readme_screenshot_is_kept_small():
 
 
 def test_an_rf_run_shows_its_c_n0_lock_and_transmit_on_the_first_screen(tmp_path, rrd):
-    """A run with a beacon gets a row of RF panels (C/N0 in dB-Hz; lock and transmit), holding
-    the receiver's and the tracker's series; a run without one (ship_tracking) gets none."""
+    """A run with a beacon gets a C/N0 panel (dB-Hz) holding the receiver's and the tracker's
+    series, and its lock beside the transmit decision in the decisions panel; a run without one
+    (ship_tracking) gets no C/N0 panel."""
     log = tmp_path / "rf.mcap"
     simulate(load_scenario(ROOT / "scenarios" / "ship_rf_tracking.toml", ["duration_s=2"]), log)
     out = tmp_path / "rf.rrd"
@@ -300,9 +303,41 @@ def test_an_rf_run_shows_its_c_n0_lock_and_transmit_on_the_first_screen(tmp_path
     panels = _panels(out)
     assert set(panels["RF: C/N0 [dB-Hz]"]) == {"/run/rf/signals/sensors/beacon/beacon_cn0_dbhz",
                                                "/run/rf/signals/estimators/rf/rf_cn0_dbhz"}
-    assert set(panels["RF: lock, transmit [0/1]"]) == {"/run/rf/signals/estimators/rf/rf_locked",
-                                                       "/run/rf/signals/monitor/monitor_transmit"}
+    lanes = panels[DECISIONS]
+    assert lanes[0] == "/run/rf/decisions/01_monitor_transmit"
+    assert "/run/rf/decisions/03_rf_locked" in lanes
     assert not any(name.startswith("RF:") for name in _panels(rrd))
+
+
+def test_the_decisions_panel_draws_each_flag_in_its_lane(run_log, recording, rrd):
+    """Every 0/1 column the components declare (transmit, acquired, aided, health, valid) is a
+    lane: flag k of n (top down) is drawn at n − 1 − k when 0 and that + 0.7 when 1, with the
+    same samples as the log."""
+    lanes = _panels(rrd)[DECISIONS]
+    log = read_log(run_log)
+    assert [p.rsplit("/", 1)[1] for p in lanes[:2]] == ["01_monitor_transmit", "02_tracker_acquired"]
+    n = len(lanes)
+    for k, (topic, field) in enumerate([("/monitor", "monitor_transmit"), ("/tracker", "tracker_acquired")]):
+        t, drawn = _scalars(recording[0][lanes[k]])
+        np.testing.assert_array_equal(t, log.topics[topic]["time_ns"])
+        np.testing.assert_allclose(drawn, n - 1 - k + 0.7 * log.topics[topic][field], atol=1e-12)
+    assert all(log.units[t][f] == "0/1" for t, f in (("/monitor", "monitor_transmit"),
+                                                     ("/estimator", "estimator_health_gyro")))
+
+
+def test_component_tabs_draw_radians_in_degrees_one_panel_per_unit(run_log, recording, rrd):
+    """The estimator's angles (declared ``rad``) are drawn in degrees, its rates in deg/s, each
+    unit in a panel of its own; its health flags stay out of it (they are lanes)."""
+    log = read_log(run_log)
+    assert log.units["/estimator"]["estimator_angle_azimuth"] == "rad"
+    assert log.units["/estimator"]["estimator_rate_azimuth"] == "rad/s"
+    panels = _panels(rrd)
+    root = "/run/run/signals/estimator"
+    assert set(panels["/estimator [deg]"]) == {f"{root}/estimator_angle_{a}_deg" for a in AXES}
+    assert f"{root}/estimator_rate_azimuth_deg_s" in panels["/estimator [deg/s]"]
+    assert not any("health" in p for p in panels["/estimator [deg]"] + panels["/estimator [deg/s]"])
+    _, drawn = _scalars(recording[0][f"{root}/estimator_angle_elevation_deg"])
+    np.testing.assert_allclose(drawn, np.degrees(log.topics["/estimator"]["estimator_angle_elevation"]))
 
 
 def test_the_pointing_panel_is_scaled_to_the_tracking_phase():

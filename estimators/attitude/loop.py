@@ -67,6 +67,7 @@ from estimators.attitude.quaternion import (
 )
 from workbench.components import (
     ESTIMATORS,
+    FLAG,
     STEP_SIGNATURE,
     Fields,
     Input,
@@ -85,7 +86,8 @@ COLUMNS = ("attitude_roll", "attitude_pitch", "attitude_yaw", "rate_x", "rate_y"
 INPUTS = (Input("gyro", 3, "sensors.{gyro}"), Input("accel", 3, "sensors.{accel}"),
           Input("heading", 2, "sensors.{heading}", optional=True),
           Input("gnss", 3, "sensors.{gnss}", optional=True))
-OUTPUTS = (Output(columns=COLUMNS),)
+OUTPUTS = (Output(columns=COLUMNS, unit={"attitude": "rad", "rate": "rad/s", "sigma": "rad",
+                                         "valid": FLAG}),)
 SCORED = (Scored("attitude", "vehicle_rpy", angle=True), Scored("rate", "vehicle_omega"))
 
 COMMON_PARAMS = dict(plant_dt=1, init_time=1, window=1, lever=3, comp=1, corr=1, cf=1,

@@ -11,6 +11,7 @@ latencies on the plant step).
 """
 
 from workbench.components.contract import (
+    FLAG,
     KINDS,
     STEP_FUNCTION,
     STEP_SIGNATURE,
@@ -37,7 +38,7 @@ from workbench.components.registry import (
 )
 from workbench.components.schema import Fraction, NonNegative, Positive, Section, rad
 
-__all__ = ["KINDS", "STEP_FUNCTION", "STEP_SIGNATURE", "Component", "Fields", "Input", "Model",
+__all__ = ["FLAG", "KINDS", "STEP_FUNCTION", "STEP_SIGNATURE", "Component", "Fields", "Input", "Model",
            "Output", "Scored", "Spec", "CONTROLLERS", "ESTIMATORS", "FAULTS", "MONITORS",
            "REGISTRIES", "SENSORS", "TRACKERS", "Registry", "discover", "load_module_file", "load_plugins",
            "Fraction", "NonNegative", "Positive", "Section", "rad"]

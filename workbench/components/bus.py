@@ -20,7 +20,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 from workbench import AXES
-from workbench.components.contract import STEP_FUNCTION, STEP_SIGNATURE, Fields  # noqa: F401
+from workbench.components.contract import FLAG, STEP_FUNCTION, STEP_SIGNATURE, Fields, column_units  # noqa: F401
 
 LOOP = Fields(time=1, q=3, qd=3, tau=3, tau_cmd=3, vehicle_rpy=3, vehicle_omega=3,
               vehicle_alpha=3, q_ref=3, vehicle_accel=3, boresight=3, pointing_error=1,
@@ -77,9 +77,14 @@ class Slot:
     name: str
     offset: int
     columns: list[str]
-    unit: str = ""
+    unit: str | dict = ""  # one unit for all columns, or by column group (contract.column_units)
     owner: str = ""  # the stage that writes it ("" for the loop's own)
     diagnostic: bool = False
+
+    @property
+    def units(self) -> tuple[str, ...]:
+        """The unit of each column."""
+        return column_units(self.unit, self.columns)
 
     @property
     def size(self) -> int:
@@ -99,12 +104,14 @@ _COLUMNS = {"time": ["t"], "vehicle_rpy": ["roll", "pitch", "yaw"],
             "r_vehicle_dish": [f"r{i}{j}" for i in range(3) for j in range(3)],
             "joint_axes": [f"z{j}_{c}" for j in range(3) for c in "xyz"], "transmit": ["on"],
             "line_of_sight": ["east", "north", "up"], "slant_range": ["range"]}
-_UNITS = {"time": "s", "q": "rad", "qd": "rad/s", "tau": "N·m", "tau_cmd": "N·m",
+_UNITS: dict[str, str | dict] = {
+          "time": "s", "q": "rad", "qd": "rad/s", "tau": "N·m", "tau_cmd": "N·m",
           "vehicle_rpy": "rad", "vehicle_omega": "rad/s", "vehicle_alpha": "rad/s²",
           "q_ref": "rad", "vehicle_accel": "m/s²", "pointing_error": "rad", "vehicle_velocity": "m/s",
-          "transmit": "1 on, 0 muted", "slant_range": "m", "motor_current": "A",
+          "transmit": FLAG, "slant_range": "m", "motor_current": "A",
           "motor_q": "rad", "motor_qd": "rad/s", "shaft_torque": "N·m",
-          "contact": "+1, -1 flank, 0 gap"}
+          "contact": "+1, -1 flank, 0 gap", "boresight": "1", "line_of_sight": "1",
+          "r_vehicle_dish": "1", "joint_axes": "1"}
 _AXIS_SLOTS = ("q", "qd", "tau", "tau_cmd", "q_ref", "motor_current", "motor_q", "motor_qd",
                "shaft_torque", "contact")
 
@@ -122,7 +129,7 @@ class BusLayout:
     slots: list[Slot] = field(default_factory=lambda: list(TRUTH_SLOTS))
     size: int = TRUTH_SIZE
 
-    def add(self, name: str, columns, unit: str = "", owner: str = "",
+    def add(self, name: str, columns, unit: str | dict = "", owner: str = "",
             diagnostic: bool = False) -> Slot:
         """Reserve ``len(columns)`` entries called ``name`` (e.g. ``"sensors.gyro"``)."""
         if any(s.name == name for s in self.slots):

@@ -136,15 +136,50 @@ class Output:
     in the scenario: ``sensors.gyro``, ``estimator``, ``controller``) or, with ``signal``, a signal
     of the loop block it drives (``"q_ref"``, ``"tau_cmd"``). Its offset is ``i[I.<name>]``.
 
+    ``unit``: the unit of every column (``"rad"``), or per column group as a mapping from a column
+    name or prefix to its unit (``{"angle": "rad", "rate": "rad/s", "health": "0/1"}``: the key
+    ``angle`` covers ``angle_azimuth`` …; the longest matching key wins). The log carries each
+    column's unit, and the viewer draws ``rad`` in degrees and the ``0/1`` flags (the terminal's
+    decisions: transmit, lock, acquired, health) in a panel of their own; ``""``: no unit known.
+
     ``diagnostic``: written for the log only (a controller's internal terms), so nothing reading it
     is no reason for a warning.
     """
 
     name: str = "out"
     columns: tuple[str, ...] = ()
-    unit: str = ""
+    unit: str | Mapping[str, str] = ""
     signal: str | None = None
     diagnostic: bool = False
+
+    def __post_init__(self) -> None:
+        column_units(self.unit, self.columns)  # a key matching no column is a mistake: say so now
+
+
+FLAG = "0/1"
+"""The unit of a yes/no state of the terminal (transmit, lock, acquired, a sensor's health)."""
+
+
+def column_units(unit: str | Mapping[str, str], columns) -> tuple[str, ...]:
+    """The unit of each column from an :class:`Output`'s ``unit`` (see there).
+
+    >>> column_units({"angle": "rad", "rate": "rad/s", "health_gyro": "0/1"},
+    ...              ("angle_x", "rate_x", "health_gyro"))
+    ('rad', 'rad/s', '0/1')
+    """
+    columns = tuple(columns)
+    if isinstance(unit, str):
+        return (unit,) * len(columns)
+    keys = sorted(unit, key=len, reverse=True)
+
+    def of(column: str) -> str:
+        return next((unit[k] for k in keys if column == k or column.startswith(k + "_")), "")
+
+    used = {next((k for k in keys if c == k or c.startswith(k + "_")), None) for c in columns}
+    unused = sorted(set(keys) - used)
+    if unused:
+        raise ValueError(f"Output unit: {unused[0]!r} matches no column of {list(columns)}")
+    return tuple(of(c) for c in columns)
 
 
 @dataclass(frozen=True)

@@ -14,15 +14,18 @@ Entity tree (per log; ``<root>`` is ``/run/<log stem>``)::
     <root>/world/vehicle/azimuth/cross_level/elevation/dish   static (/tf_static); rim + boresight
     <root>/world/line_of_sight                           Transform3D per tick; line to the satellite
     <root>/signals/<topic>/<field>                       Scalars: every numeric field of every signal
-                                                         topic (angles of the standard topics in
-                                                         degrees, ``_deg`` / ``_deg_s`` appended)
+                                                         topic (a field the log declares in rad,
+                                                         rad/s … in degrees, ``_deg`` / ``_deg_s``
+                                                         appended)
+    <root>/decisions/<NN>_<field>                        Scalars: every 0/1 field as a lane of the
+                                                         decisions panel (NN: its lane, top down)
     /reference/limit_0_2deg, /reference/limit_0_5deg     constant lines of the pointing-error panel
 
 Outlines come from :func:`workbench.io.log.scene.outlines` (the same geometry the MCAP carries), drawn
 as line strips in each body's own entity so they move with the transforms. With several logs the 3D
 view shows all of them, 2.5 m apart along world x (east), each labelled with its stem; every
 time-series panel overlays one series per log. Any topic beyond the standard ones (sensors,
-estimators, controllers …) gets a panel of its own, estimator topics first.
+estimators, controllers …) gets a tab of its own, estimator topics first, one panel per unit.
 """
 
 from __future__ import annotations
@@ -31,6 +34,7 @@ import os
 import re
 import sys
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -50,9 +54,17 @@ _PLOTTED = ("/joints", "/joints/command", "/vehicle", "/pointing")
 """Signal topics with panels of their own; any other signal topic gets a generic panel."""
 _SCENE = ("/tf", "/tf_static")
 _STANDARD = _PLOTTED + _SCENE
-# Radian-valued fields of the standard topics, shown in degrees (DESIGN: degrees at the edges).
-_DEGREES = {"/joints": ("q_", "qd_"), "/joints/command": ("q_", "qd_"), "/vehicle": ("rpy_", "rate_")}
-_RATE_PREFIXES = ("qd_", "rate_")
+_DEG = 180.0 / np.pi
+_SHOWN_AS = {"rad": ("deg", _DEG, "_deg"), "rad/s": ("deg/s", _DEG, "_deg_s"),
+             "rad/s²": ("deg/s²", _DEG, "_deg_s2"), "rad²": ("deg²", _DEG ** 2, "_deg2"),
+             "rad·s": ("deg·s", _DEG, "_deg_x_s")}
+"""Radian units, drawn in degrees (DESIGN: degrees at the edges): (unit shown, factor, the suffix
+of the entity name)."""
+_LEGACY_UNITS = {"/joints": {"q_": "rad", "qd_": "rad/s", "tau_": "N·m"},
+                 "/joints/command": {"q_": "rad", "qd_": "rad/s"},
+                 "/vehicle": {"rpy_": "rad", "rate_": "rad/s"}, "/pointing": {"error_deg": "deg"}}
+"""Units of the standard topics in a log that does not carry its units (written before they were
+logged, or by hand)."""
 
 _AXIS_RGB = {"azimuth": (255, 153, 26), "cross_level": (77, 153, 255), "elevation": (220, 100, 230)}
 _RPY_RGB = {"roll": (255, 90, 90), "pitch": (90, 220, 120), "yaw": (120, 170, 255)}
@@ -174,22 +186,53 @@ def _signal_fields(log, topic: str) -> dict[str, np.ndarray]:
             and v.dtype.kind in "fiu" and n > 0}
 
 
-def _entity_name(topic: str, field: str) -> str:
-    prefixes = _DEGREES.get(topic, ())
-    if field.startswith(prefixes):
-        return field + ("_deg_s" if field.startswith(_RATE_PREFIXES) else "_deg")
-    return field
+def field_unit(log, topic: str, name: str) -> str:
+    """The unit a log declares for a field (``""``: none declared)."""
+    declared = getattr(log, "units", {}).get(topic)
+    if declared is not None:
+        return declared.get(name, "")
+    return next((u for prefix, u in _LEGACY_UNITS.get(topic, {}).items() if name.startswith(prefix)), "")
 
 
-def _signal_path(root: str, topic: str, field: str) -> str:
-    parts = [re.sub(r"[^A-Za-z0-9_-]", "_", p) for p in topic.strip("/").split("/") if p]
-    return "/".join([root, "signals", *parts, re.sub(r"[^A-Za-z0-9_-]", "_", _entity_name(topic, field))])
+def shown(unit: str) -> tuple[str, float, str]:
+    """How a unit is drawn: (unit shown, factor, entity-name suffix)."""
+    return _SHOWN_AS.get(unit, (unit, 1.0, ""))
 
 
-def _send_signals(rec, rr, log, root: str, tag: str = "") -> dict[str, list[str]]:
-    """Every numeric field of every signal topic as a Scalars column; returns the entity paths by
-    topic. Series of topics beyond the standard ones are named ``<tag><field>`` here."""
-    sent: dict[str, list[str]] = {}
+def _safe(name: str) -> str:
+    return re.sub(r"[^A-Za-z0-9_-]", "_", name)
+
+
+def _signal_path(root: str, topic: str, field: str, unit: str = "") -> str:
+    """The entity of a field: ``<root>/signals/<topic>/<field><suffix>``, the suffix naming the
+    unit it is drawn in where that is not the logged one (``q_azimuth_deg``)."""
+    parts = [_safe(p) for p in topic.strip("/").split("/") if p]
+    return "/".join([root, "signals", *parts, _safe(field + shown(unit)[2])])
+
+
+def _standard_path(root: str, topic: str, field: str) -> str:
+    """The entity of a standard topic's field, whose unit the layout knows."""
+    return _signal_path(root, topic, field, next(
+        (u for prefix, u in _LEGACY_UNITS.get(topic, {}).items() if field.startswith(prefix)), ""))
+
+
+class Sent:
+    """What :func:`_send_signals` sent: entity paths by topic, the unit each is drawn in, the
+    flags (unit ``0/1``: the terminal's decisions) in lane order."""
+
+    def __init__(self):
+        self.by_topic: dict[str, list[str]] = {}
+        self.unit: dict[str, str] = {}
+        self.flags: list[tuple] = []  # (root, topic, field, name, time, values); after _send_lanes
+        # (lane entity, legend name, time, values), top lane first
+
+
+def _send_signals(rec, rr, log, root: str, tag: str, sent: Sent) -> None:
+    """Every numeric field of every signal topic as a Scalars column, radians in degrees; every
+    flag also as a lane of the decisions panel. Series of topics beyond the standard ones are
+    named ``<tag><field>`` here."""
+    from workbench.components import FLAG
+
     for topic in sorted(log.topics):
         if topic in _SCENE or topic.startswith("/geometry/"):
             continue
@@ -198,15 +241,49 @@ def _send_signals(rec, rr, log, root: str, tag: str = "") -> dict[str, list[str]
             continue
         time = _time(rr, log.topics[topic]["time_ns"])
         for field, values in fields.items():
-            v = values.astype(np.float64)
-            if field.startswith(_DEGREES.get(topic, ())):
-                v = np.degrees(v)
-            path = _signal_path(root, topic, field)
-            rec.send_columns(path, indexes=[time], columns=rr.Scalars.columns(scalars=v), strict=True)
-            sent.setdefault(topic, []).append(path)
+            unit = field_unit(log, topic, field)
+            label, factor, suffix = shown(unit)
+            if suffix and field + suffix in fields:  # logged in degrees too (/pointing error_deg)
+                continue
+            path = _signal_path(root, topic, field, unit)
+            rec.send_columns(path, indexes=[time], columns=rr.Scalars.columns(
+                scalars=values.astype(np.float64) * factor), strict=True)
+            sent.by_topic.setdefault(topic, []).append(path)
+            sent.unit[path] = label
             if topic not in _PLOTTED:
                 rec.log(path, rr.SeriesLines(names=[tag + field]), static=True)
-    return sent
+            if unit == FLAG and topic != "/pointing":  # /pointing's transmit repeats the monitor's
+                sent.flags.append((root, topic, field, f"{tag}{field} ({topic})", time, values))
+
+
+def _lane_rank(field: str) -> int:
+    """The order of the decisions panel, top down: transmit, acquisition, lock, aiding, health,
+    validity, the rest."""
+    return next((i for i, key in enumerate(_LANE_ORDER) if key in field), len(_LANE_ORDER))
+
+
+_LANE_ORDER = ("transmit", "acquired", "locked", "aided", "health", "valid")
+
+
+def _send_lanes(rec, rr, sent: Sent) -> None:
+    """The flags as the lanes of the decisions panel, the most telling on top; entities and
+    legend names are numbered from the top lane down (the legend sorts by entity path)."""
+    order = sorted(range(len(sent.flags)), key=lambda k: (_lane_rank(sent.flags[k][2]), k))
+    lanes = []
+    for rank, k in enumerate(order):
+        root, topic, field, name, time, values = sent.flags[k]
+        where = f"{root}/decisions/{rank + 1:02d}_{_safe(field)}"  # unique by its number
+        lane = len(order) - 1 - rank
+        rec.send_columns(where, indexes=[time], columns=rr.Scalars.columns(
+            scalars=lane + LANE_HEIGHT * (np.asarray(values, dtype=np.float64) > 0.5)), strict=True)
+        rec.log(where, rr.SeriesLines(names=[f"{rank + 1} {name}"], widths=[2.0],
+                                      colors=[_RUN_RGB[rank % len(_RUN_RGB)]]), static=True)
+        lanes.append((where, name, time, values))
+    sent.flags = lanes
+
+
+LANE_HEIGHT = 0.7
+"""The decisions panel draws flag k as a lane from k (0) to k + LANE_HEIGHT (1)."""
 
 
 def _style(rec, rr, path: str, name: str, rgb, width: float = 1.5, sent=None) -> None:
@@ -230,15 +307,15 @@ def _send_styles(rec, rr, roots, stems, sent: set[str]) -> None:
     for i, (root, stem) in enumerate(zip(roots, stems, strict=True)):
         tag = f"{stem} " if many else ""
         run = _RUN_RGB[i % len(_RUN_RGB)]
-        style(_signal_path(root, "/pointing", "error_deg"), f"{tag}pointing error", run if many else (255, 255, 255))
+        style(_standard_path(root, "/pointing", "error_deg"), f"{tag}pointing error", run if many else (255, 255, 255))
         for k, axis in enumerate(AXES):
             colour = _shade(run, k) if many else _AXIS_RGB[axis]
-            style(_signal_path(root, "/joints", f"q_{axis}"), f"{tag}{axis} true", run if many else colour)
-            style(_signal_path(root, "/joints/command", f"q_{axis}"), f"{tag}{axis} command",
+            style(_standard_path(root, "/joints", f"q_{axis}"), f"{tag}{axis} true", run if many else colour)
+            style(_standard_path(root, "/joints/command", f"q_{axis}"), f"{tag}{axis} command",
                   _shade(run, 2) if many else _COMMAND_RGB, 1.0)
-            style(_signal_path(root, "/joints", f"tau_{axis}"), f"{tag}{axis}", colour)
+            style(_standard_path(root, "/joints", f"tau_{axis}"), f"{tag}{axis}", colour)
         for k, part in enumerate(("roll", "pitch", "yaw")):
-            style(_signal_path(root, "/vehicle", f"rpy_{part}"), f"{tag}{part}",
+            style(_standard_path(root, "/vehicle", f"rpy_{part}"), f"{tag}{part}",
                   _shade(run, k) if many else _RPY_RGB[part])
 
 
@@ -260,27 +337,40 @@ def _send_limits(rec, rr, logs) -> None:
 
 
 # --------------------------------------------------------------------------------------------- layout
-def _series(name: str, paths, unit: str = "", axis_y=None):
+def _series(name: str, paths, unit: str = "", axis_y=None, legend: Any = "LeftTop"):
     import rerun.blueprint as rrb
 
     return rrb.TimeSeriesView(name=f"{name} [{unit}]" if unit else name, origin="/", contents=list(paths),
-                              plot_legend=rrb.PlotLegend(corner="LeftTop"), axis_y=axis_y)
+                              plot_legend=rrb.PlotLegend(corner=legend), axis_y=axis_y)
 
 
 _RF_LEVEL = ("cn0_dbhz",)
-_RF_STATE = ("_locked", "/monitor_transmit")
-"""Entity-name endings of the RF panels (a receiver's C/N0; a tracker's lock, the terminal's
-transmit decision): any log with a C/N0 gets them on the first screen."""
+"""Entity-name ending of the RF level panel (a receiver's C/N0): any log with one gets it on
+the first screen."""
 
 
-def rf_panels(sent: dict[str, list[str]]) -> dict[str, list[str]]:
-    """``{"level": paths, "state": paths}`` of the RF panels from the sent paths by topic; empty
-    without a C/N0 series (a run without a beacon)."""
-    paths = [p for ps in sent.values() for p in ps]
-    level = [p for p in paths if p.endswith(_RF_LEVEL)]
-    if not level:
-        return {}
-    return {"level": level, "state": [p for p in paths if p.endswith(_RF_STATE)]}
+def rf_panels(sent: Sent) -> list[str]:
+    """Entity paths of the C/N0 panel (empty: a run without a beacon)."""
+    return [p for ps in sent.by_topic.values() for p in ps if p.endswith(_RF_LEVEL)]
+
+
+def component_panels(sent: Sent) -> dict[str, dict[str, list[str]]]:
+    """The panels of the topics beyond the standard ones: per topic (estimator topics first),
+    its series grouped by the unit they are drawn in, so no panel mixes degrees with rates or
+    torques; the flags are left to the decisions panel."""
+    from workbench.components import FLAG
+
+    out: dict[str, dict[str, list[str]]] = {}
+    for topic in sorted(sent.by_topic, key=lambda t: (not t.startswith("/estimator"), t)):
+        if topic in _PLOTTED:
+            continue
+        groups: dict[str, list[str]] = {}
+        for path in sent.by_topic[topic]:
+            if sent.unit.get(path) != FLAG:
+                groups.setdefault(sent.unit.get(path, ""), []).append(path)
+        if groups:
+            out[topic] = groups
+    return out
 
 
 def tracking_view(logs) -> tuple[float | None, tuple[int, int] | None]:
@@ -307,29 +397,30 @@ def tracking_view(logs) -> tuple[float | None, tuple[int, int] | None]:
     return max(tops), (int(round(min(starts) * 1e9)), end)
 
 
-def blueprint(roots, extras, scene_roots=None, rf=None, tracking=(None, None)):
+def blueprint(roots, sent: Sent | None = None, scene_roots=None, tracking=(None, None)):
     """The layout: 3D view on the left, the time-series panels on the right.
 
     Parameters
     ----------
     roots : list of str
         Entity prefix of each log (``/run/<stem>``).
-    extras : dict of str to list of str
-        Entity paths of the topics beyond the standard ones, by topic (each topic gets a panel,
-        estimator topics first).
+    sent : Sent, optional
+        What was sent: the topics beyond the standard ones get a tab each (estimator topics
+        first), one panel per unit; the flags (transmit, lock, acquired, health, valid) a
+        decisions panel under the pointing error, one lane each; a receiver's C/N0 a panel of
+        its own, so an RF-tracking run shows why it mutes on its first screen.
     scene_roots : list of str, optional
         Logs with a frame tree (default all).
-    rf : dict, optional
-        :func:`rf_panels`: a row under the pointing error with the beacon's C/N0 and the lock and
-        transmit states, so an RF-tracking run shows why it mutes on its first screen.
     tracking : tuple
         :func:`tracking_view`: the pointing panel's upper limit [deg] and the tracking phase
-        [ns], selected on the time panel (``None``: not known).
+        [ns], selected on the time panel and played in a loop (``None``: not known).
     """
     import rerun.blueprint as rrb
 
+    sent = sent or Sent()
+
     def paths(topic, fmt):
-        return [_signal_path(r, topic, fmt) for r in roots]
+        return [_standard_path(r, topic, fmt) for r in roots]
 
     scene_roots = roots if scene_roots is None else scene_roots
     view3d = rrb.Spatial3DView(
@@ -350,20 +441,28 @@ def blueprint(roots, extras, scene_roots=None, rf=None, tracking=(None, None)):
                                             for p in paths("/vehicle", f"rpy_{part}")], "deg")
     rows = [pointing, joints, rrb.Horizontal(torque, attitude)]
     shares = [1.2, 1.0, 1.0]
-    if rf:
-        level = _series("RF: C/N0", rf["level"], "dB-Hz")
-        rows.insert(1, rrb.Horizontal(level, _series("RF: lock, transmit", rf["state"], "0/1"))
-                    if rf["state"] else level)
-        shares.insert(1, 0.9)
+    level = rf_panels(sent)
+    if sent.flags:
+        rows.insert(1, _series("terminal decisions (one lane per flag: low 0, high 1)",
+                               [lane[0] for lane in sent.flags], "", axis_y=rrb.ScalarAxis(
+                                   range=(-0.15, len(sent.flags) - 1 + LANE_HEIGHT + 0.15)),
+                               legend="RightTop"))
+        shares.insert(1, 0.45 + 0.12 * len(sent.flags))
+    if level:
+        rows.insert(1, _series("RF: C/N0", level, "dB-Hz"))
+        shares.insert(1, 0.8)
+    extras = component_panels(sent)
     if extras:
-        order = sorted(extras, key=lambda t: (not t.startswith("/estimator"), t))
-        tabs = [_series(t, extras[t]) for t in order]
+        tabs = []
+        for topic, groups in extras.items():
+            panels = [_series(topic, ps, unit) for unit, ps in groups.items()]
+            tabs.append(panels[0] if len(panels) == 1 else rrb.Horizontal(*panels, name=topic))
         rows.append(rrb.Tabs(*tabs, active_tab=0))
         shares.append(1.1)
     return rrb.Blueprint(
         rrb.Horizontal(view3d, rrb.Vertical(*rows, row_shares=shares), column_shares=[0.42, 0.58]),
-        rrb.TimePanel(state="collapsed", timeline=TIMELINE, time_selection=None if span is None else
-                      rrb.components.AbsoluteTimeRange(*span)),
+        rrb.TimePanel(state="collapsed", timeline=TIMELINE, loop_mode=None if span is None else "selection",
+                      time_selection=None if span is None else rrb.components.AbsoluteTimeRange(*span)),
         rrb.BlueprintPanel(state="collapsed"), rrb.SelectionPanel(state="collapsed"),
     )
 
@@ -422,24 +521,18 @@ def main(logs: list[str], save: str | None = None, spawn: bool = True) -> int:
         rr.spawn(recording=rec, executable_path=_viewer_executable())
     rec.send_recording_name(" vs ".join(stems))
     rec.log("/", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)  # world is ENU: z up
-    extras: dict[str, list[str]] = {}
-    by_topic: dict[str, list[str]] = {}
-    sent: set[str] = set()
+    sent = Sent()
     scene_roots = []
     for i, (log, root) in enumerate(zip(runs, roots, strict=True)):
         if "/tf" in log.topics:
             _send_scene(rec, rr, log, root, i, stems[i] if len(runs) > 1 else None)
             scene_roots.append(root)
-        tag = f"{stems[i]} " if len(runs) > 1 else ""
-        for topic, paths in _send_signals(rec, rr, log, root, tag).items():
-            sent.update(paths)
-            by_topic.setdefault(topic, []).extend(paths)
-            if topic not in _PLOTTED:
-                extras.setdefault(topic, []).extend(paths)
-    _send_styles(rec, rr, roots, stems, sent)
+        _send_signals(rec, rr, log, root, f"{stems[i]} " if len(runs) > 1 else "", sent)
+    _send_styles(rec, rr, roots, stems, set(sent.unit))
+    _send_lanes(rec, rr, sent)
     _send_limits(rec, rr, runs)
     # Active, not just default: a layout the user kept from an earlier view would hide new panels.
-    rec.send_blueprint(blueprint(roots, extras, scene_roots, rf_panels(by_topic), tracking_view(runs)),
+    rec.send_blueprint(blueprint(roots, sent, scene_roots, tracking_view(runs)),
                        make_active=True, make_default=True)
     try:
         rec.flush(timeout_sec=FLUSH_TIMEOUT_S)
@@ -448,4 +541,26 @@ def main(logs: list[str], save: str | None = None, spawn: bool = True) -> int:
         raise WorkbenchError(f"{what} ({exc})") from exc
     finally:
         rec.disconnect()  # finishes the file (footer) or the connection now, not at interpreter exit
+    if viewer:
+        _start_at_tracking(rr, tracking_view(runs)[1])
     return 0
+
+
+VIEWER_URL = "rerun+http://127.0.0.1:9876/proxy"
+"""Where :func:`rerun.spawn` puts the viewer (its default port)."""
+
+
+def _start_at_tracking(rr, span) -> None:
+    """Move the spawned viewer's time cursor to the start of tracking and play (a blueprint cannot
+    place the cursor): the 3D view then opens on a dish that points at the satellite, not on the
+    start of the acquisition slew. Best effort: an older or busy viewer keeps its cursor."""
+    if span is None:
+        return
+    import warnings
+
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # the client API is marked experimental
+            rr.Viewer.connect(VIEWER_URL).set_time(TIMELINE, duration=span[0] * 1e-9, play_state="playing")
+    except Exception:  # noqa: BLE001 - the recording is shown either way; only the cursor stays at 0
+        pass

@@ -48,6 +48,7 @@ import numpy as np
 from pydantic import model_validator
 
 from workbench.components import (
+    FLAG,
     MONITORS,
     STEP_SIGNATURE,
     Fields,
@@ -119,7 +120,8 @@ SPEC = Spec(params=Fields(threshold=1, delay=1, resume=1, dwell=1, sigma_deg=1, 
                     Input("los", 3, "", optional=True, columns=("east", "north", "up")),
                     Input("rf_sigma", 2, "", optional=True, columns=("xel", "el"))),
             ints=Fields(rf_locked=1),
-            outputs=(Output(columns=COLUMNS, diagnostic=True), Output("tx", signal="transmit")))
+            outputs=(Output(columns=COLUMNS, unit={"error_deg": "deg", "bound_deg": "deg", "transmit": FLAG},
+                            diagnostic=True), Output("tx", signal="transmit")))
 """Parameters: the mute logic's thresholds [deg] and times [s]; ``sigma_deg`` the confidence
 bound on the declared accuracy; ``known`` 0 when the terminal has no estimate of its pointing
 (it stays muted); the installed attitude of a static base; the line of sight (world), the

@@ -66,7 +66,16 @@ import numba as nb
 import numpy as np
 from pydantic import model_validator
 
-from workbench.components import SENSORS, STEP_SIGNATURE, Fields, Model, Output, Spec, bus as B
+from workbench.components import (
+    FLAG,
+    SENSORS,
+    STEP_SIGNATURE,
+    Fields,
+    Model,
+    Output,
+    Spec,
+    bus as B,
+)
 from workbench.components.schema import NonNegative, Positive, Section
 from workbench.models.angles import wrap
 from workbench.models.kinematics_nb import _cross, rpy_rotation
@@ -147,7 +156,8 @@ SPEC = Spec(params=Fields(sigma=3, phi=1, drive=3, bias=3, lev_a=1, lever=3, lat
             state=Fields(**HEADER, ring_pos=1, runs=1, t0=1, drift=3, lev=2),
             ints=Fields(every=1, nlat=1, noise=1, noisy=1, exact=1, level=1),
             outputs=(Output(columns=("roll", "pitch", "yaw"), unit="rad"),
-                     Output("stamp", columns=("time", "valid"), unit="s", diagnostic=True)),
+                     Output("stamp", columns=("time", "valid"), unit={"time": "s", "valid": FLAG},
+                            diagnostic=True)),
             noise_width=6, reads_truth=True)
 """Parameters: white σ (tilt x, tilt y, heading), the drift's Φ and driving σ, the bias, the
 levelling filter's coefficient ``e^{−T/τ}``, the lever arm, the latency [s]. State: the delay

@@ -66,7 +66,16 @@ import numba as nb
 import numpy as np
 from pydantic import Field, model_validator
 
-from workbench.components import SENSORS, STEP_SIGNATURE, Fields, Model, Output, Spec, bus as B
+from workbench.components import (
+    FLAG,
+    SENSORS,
+    STEP_SIGNATURE,
+    Fields,
+    Model,
+    Output,
+    Spec,
+    bus as B,
+)
 from workbench.components.schema import NonNegative, Positive, Section
 from workbench.errors import ParameterError, WorkbenchError
 from workbench.models.kinematics_nb import rpy_rotation
@@ -204,7 +213,7 @@ SPEC = Spec(params=Fields(K=1, bandwidth=1, T=1, floor=1, lock=1, scint_a=1, sci
             ints=Fields(every=1, noise=1, width=1, nlat=1, panel=1, rotate=1, mono=1, tab=1,
                         ntab=1, dtab=1, nsect=1, sect=1, nout=1, outs=1),
             outputs=(Output(columns=("cn0_dbhz", "error_x", "error_y", "valid"),
-                            unit="dB-Hz; rad; rad; 0/1"),),
+                            unit={"cn0_dbhz": "dB-Hz", "error": "rad", "valid": FLAG}),),
             noise_width=WIDTH_MONOPULSE, reads_truth=True)
 """Parameters: the link constant K [dB], the noise bandwidth [Hz], the averaging time [s], the
 floor and lock threshold [dB-Hz], the scintillation's (a, q), the lag's e^{−T/τ}, the aperture

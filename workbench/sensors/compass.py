@@ -30,7 +30,16 @@ import numba as nb
 import numpy as np
 from pydantic import Field, model_validator
 
-from workbench.components import SENSORS, STEP_SIGNATURE, Fields, Model, Output, Spec, bus as B
+from workbench.components import (
+    FLAG,
+    SENSORS,
+    STEP_SIGNATURE,
+    Fields,
+    Model,
+    Output,
+    Spec,
+    bus as B,
+)
 from workbench.components.schema import NonNegative, Positive, Section
 from workbench.errors import WorkbenchError
 from workbench.models.angles import wrap
@@ -83,7 +92,7 @@ SPEC = Spec(params=Fields(sigma=1, bias=1, p_drop=1, p_recover=1, fraction=1, bo
                           dh=DH_SIZE, phi=1, drive=1, res=1),
             state=Fields(**HEADER, up=1, last=1, R=9, drift=1, ring_pos=1, runs=1),
             ints=Fields(every=1, mount=1, noise=1, noisy=1, windows=1, nlat=1, ring=1),
-            outputs=(Output(columns=("yaw", "valid"), unit="rad"),), noise_width=3,
+            outputs=(Output(columns=("yaw", "valid"), unit={"yaw": "rad", "valid": FLAG}),), noise_width=3,
             reads_truth=True)
 """Parameters: noise σ, bias [rad], the Markov link's P(drop | up), P(recover | down) and
 stationary dropped fraction, the boresight (dish frame), the DH table, the drift's Φ and driving

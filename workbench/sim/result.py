@@ -7,6 +7,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from workbench.components import bus as B
+from workbench.components.contract import FLAG
 
 
 @dataclass
@@ -34,7 +35,7 @@ class Result:
     wall_seconds: float = 0.0
     transmit: np.ndarray | None = None  # the terminal's transmit state (1 on, 0 muted)
     columns: dict = field(default_factory=dict)  # slot name → column names
-    units: dict = field(default_factory=dict)  # slot name → unit
+    units: dict = field(default_factory=dict)  # slot name → the unit of each column
 
     def to_frame(self, signals=None):
         """The signals as a :class:`pandas.DataFrame`: index ``t`` [s], one column per bus entry
@@ -55,12 +56,13 @@ class Result:
         for name in names:
             values, cols = self.signals[name], self.columns.get(name) or [
                 str(j) for j in range(self.signals[name].shape[1])]
+            slot_units = self.units.get(name) or ("",) * len(cols)
             for j, col in enumerate(cols):
                 key = name if len(cols) == 1 else f"{name}.{col}"
                 data[key] = values[:, j]
-                units[key] = self.units.get(name, "")
+                units[key] = slot_units[j]
         if signals is None and self.transmit is not None and self.transmit.size == self.t.size:
-            data["transmit"], units["transmit"] = self.transmit, "1 on, 0 muted"
+            data["transmit"], units["transmit"] = self.transmit, FLAG
         frame = pd.DataFrame(data, index=pd.Index(self.t, name="t"))
         frame.attrs["units"] = units
         return frame
@@ -98,4 +100,4 @@ def make_result(parts, layout, kpis, log, wall, keep, dh, stages=()) -> Result:
                   pointing_error=cat["pointing_error"],
                   signals=sig, kpis=kpis, log=log, wall_seconds=wall, transmit=cat["tx"],
                   columns={s.name: list(s.columns) for s in layout.slots},
-                  units={s.name: s.unit for s in layout.slots})
+                  units={s.name: s.units for s in layout.slots})

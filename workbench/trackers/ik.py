@@ -45,6 +45,7 @@ import numpy as np
 
 from workbench import AXES
 from workbench.components import (
+    FLAG,
     STEP_SIGNATURE,
     TRACKERS,
     Fields,
@@ -103,7 +104,9 @@ SPEC = Spec(params=Fields(sat=SAT_SIZE, site=3, keyhole=1, slew=1, dt=1, install
                     Input("velocity", 3, "sensors.{position}", optional=True),
                     Input("offset", 2, "", optional=True, columns=("xel", "el")),
                     Input("angles", 3, "sensors.{encoder}", optional=True)),
-            outputs=(Output(columns=COLUMNS, diagnostic=True), Output("ref", signal="q_ref")))
+            outputs=(Output(columns=COLUMNS, unit={"target": "rad", "rate": "rad/s", "acquired": FLAG,
+                                                   "los": "1"}, diagnostic=True),
+                     Output("ref", signal="q_ref")))
 """Parameters: the satellite as the terminal knows it (packed, :mod:`workbench.models.satellite`:
 its slot, and its inclined orbit with an ephemeris; never its station-keeping box), the site
 (geodetic lat, lon [rad], altitude [m]), the keyhole elevation, the slew rate, the period, the

@@ -48,6 +48,8 @@ class Log:
     topics: dict[str, dict[str, np.ndarray]] = field(default_factory=dict)
     schemas: dict[str, str] = field(default_factory=dict)
     columns: dict[str, dict[str, list[str]]] = field(default_factory=dict)
+    units: dict[str, dict[str, str]] = field(default_factory=dict)
+    """Per topic, the unit of each flat field the writer declared (``{"q_azimuth": "rad"}``)."""
     recovery: dict | None = None
     """Set by ``read_log(…, recover=True)`` on a damaged file: ``damage``, ``offset`` (the byte
     where it starts), ``size``, ``messages`` and ``topics`` (messages recovered per topic)."""
@@ -313,6 +315,12 @@ def _channel_decoders(p, log, channels, schemas, topics) -> dict:
             except ValueError:
                 raise WorkbenchError(f"{p}: channel {ch.topic!r}: its 'columns' metadata is not "
                                      f"JSON") from None
+        if "units" in ch.metadata:
+            try:
+                log.units[ch.topic] = {str(k): str(v) for k, v in json.loads(ch.metadata["units"]).items()}
+            except (ValueError, AttributeError):
+                raise WorkbenchError(f"{p}: channel {ch.topic!r}: its 'units' metadata is not "
+                                     f"a JSON object") from None
     return descs
 
 

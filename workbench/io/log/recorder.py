@@ -169,7 +169,8 @@ class Recorder:
             raise ParameterError(f"status: expected {STATUS_COMPLETE!r} or {STATUS_INCOMPLETE!r}, got {status!r}")
         self._status = (status, str(reason))
 
-    def write_signals(self, topic: str, time_ns, fields: dict, columns: dict | None = None) -> None:
+    def write_signals(self, topic: str, time_ns, fields: dict, columns: dict | None = None,
+                      units: dict | None = None) -> None:
         """Write n samples of a group of numeric signals as n flat protobuf messages.
 
         The message type (package ``workbench``, name from the topic: ``/joint_state`` ->
@@ -188,10 +189,16 @@ class Recorder:
         columns : dict of str to list of str, optional
             Column labels per 2-D field (e.g. ``{"q": ["azimuth", "cross_level", "elevation"]}``);
             default ``0 .. k-1``.
+        units : dict of str to str or sequence of str, optional
+            The unit per field (one for all its columns, or one per column): ``{"q": "rad"}``.
+            Carried by the channel's ``units`` metadata as ``{flat field name: unit}``, which
+            :func:`~workbench.io.log.read_log` returns as ``Log.units`` and the viewer uses to
+            draw angles in degrees.
         """
         self._check_open()
         t = _times(time_ns)
         names, values = wire.flat_columns(fields, columns, t.shape[0])
+        flat_units = wire.flat_units(fields, columns, units) if units else {}
         ftype = self._flat.get(topic)
         if ftype is None:
             name = base = wire.message_name(topic)
@@ -205,7 +212,10 @@ class Recorder:
         # How the flat fields regroup into the arrays given (read_log's Log.array uses it).
         groups = {k: [str(c) for c in (columns or {}).get(k, range(np.shape(v)[1]))]
                   for k, v in fields.items() if np.ndim(v) == 2}
-        channel = self._channel(topic, ftype.full_name, ftype.schema, {"columns": json.dumps(groups)})
+        meta = {"columns": json.dumps(groups)}
+        if flat_units:
+            meta["units"] = json.dumps(flat_units)
+        channel = self._channel(topic, ftype.full_name, ftype.schema, meta)
         if t.shape[0] == 0:
             return
         buf, size = wire.encode_flat(ftype, t * 1e-9, values)

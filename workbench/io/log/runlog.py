@@ -14,6 +14,7 @@ import numpy as np
 
 from workbench import AXES
 from workbench.components import bus as B
+from workbench.components.contract import FLAG
 
 
 def package_versions() -> dict:
@@ -66,6 +67,16 @@ _TOPICS = (
 )
 
 
+def _group_unit(layout, slot: str, prefix: str) -> str:
+    """The unit of the columns ``<prefix>_*`` of a slot (an estimate's error has the estimate's)."""
+    try:
+        found = layout.get(slot)
+    except KeyError:
+        return ""
+    return next((u for c, u in zip(found.columns, found.units, strict=True)
+                 if c.startswith(prefix + "_")), "")
+
+
 def write_part(recorder, part, layout, plant, frames_every):
     """Stream one chunk to the log: standard topics, every component slot, the frame tree."""
     rows = part["bus"]
@@ -74,33 +85,39 @@ def write_part(recorder, part, layout, plant, frames_every):
     for topic, fields in _TOPICS:
         slots = {name: layout.get(slot) for name, slot in fields.items()}
         recorder.write_signals(topic, t_ns, {n: rows[:, s.slice] for n, s in slots.items()},
-                               {n: s.columns for n, s in slots.items()})
+                               {n: s.columns for n, s in slots.items()},
+                               {n: s.units for n, s in slots.items()})
     if plant.has_drive:  # the drives' motor currents (zero without [antenna.drive]: not written)
         recorder.write_signals("/joints/drive", t_ns,
                                {"current": rows[:, B.MOTOR_CURRENT:B.MOTOR_CURRENT + 3]},
-                               {"current": list(AXES)})
+                               {"current": list(AXES)}, {"current": "A"})
     if plant.has_transmission:  # the motor side, the shaft torque, the flank in contact
         recorder.write_signals("/joints/transmission", t_ns,
                                {name: rows[:, layout.get(name).slice]
                                 for name in ("motor_q", "motor_qd", "shaft_torque", "contact")},
                                {name: list(AXES) for name in ("motor_q", "motor_qd",
-                                                              "shaft_torque", "contact")})
+                                                              "shaft_torque", "contact")},
+                               {name: layout.get(name).units for name in ("motor_q", "motor_qd",
+                                                                          "shaft_torque", "contact")})
     err = part["pointing_error"]
     recorder.write_signals("/pointing", t_ns,
                            {"error": err, "error_deg": np.degrees(err), "transmit": part["tx"],
                             "boresight": part["boresight"],
                             "los": los},
-                           {"boresight": ["x", "y", "z"], "los": ["x", "y", "z"]})
+                           {"boresight": ["x", "y", "z"], "los": ["x", "y", "z"]},
+                           {"error": "rad", "error_deg": "deg", "transmit": FLAG, "boresight": "1",
+                            "los": "1"})
     for slot in layout.slots[len(B.TRUTH_SLOTS):]:  # every component's outputs, by slot name
         leaf = slot.name.split(".")[-1]
         recorder.write_signals("/" + slot.name.replace(".", "/"), t_ns,
-                               {leaf: rows[:, slot.slice]}, {leaf: slot.columns})
+                               {leaf: rows[:, slot.slice]}, {leaf: slot.columns}, {leaf: slot.units})
     errors = part.get("estimate_errors", {})
     for slot in sorted({name.rsplit(".", 1)[0] for name in errors}):  # "estimators.cf.angle"
         fields = {n.rsplit(".", 1)[1]: e for n, e in errors.items()
                   if n.rsplit(".", 1)[0] == slot}
         recorder.write_signals("/" + slot.replace(".", "/") + "/error", t_ns, fields,
-                               {k: list(AXES) for k in fields})
+                               {k: list(AXES) for k in fields},
+                               {k: _group_unit(layout, slot, k) for k in fields})
     sel = slice(None, None, frames_every)
     recorder.write_frames(t_ns[sel], rows[sel, B.Q:B.Q + 3], rows[sel, B.VEH_RPY:B.VEH_RPY + 3],
                           plant.dh, line_of_sight=los[sel])

@@ -139,6 +139,28 @@ def message_name(topic: str) -> str:
     return name if name[0].isalpha() else "T" + name
 
 
+def flat_units(fields: dict, columns: dict | None, units: dict) -> dict[str, str]:
+    """``{flat field name: unit}`` for :func:`flat_columns`' names, from a unit per field (a
+    string for all its columns, or one string per column); fields without a unit are left out."""
+    unknown = set(units) - set(fields)
+    if unknown:
+        raise ParameterError(f"units: no field named {sorted(unknown)[0]!r}")
+    out = {}
+    for name, unit in units.items():
+        width = np.shape(fields[name])[1] if np.ndim(fields[name]) == 2 else 0
+        if not width:
+            if not isinstance(unit, str):
+                raise ParameterError(f"units[{name!r}]: field is 1-D, give one unit")
+            out[name] = unit
+            continue
+        labels = list((columns or {}).get(name, range(width)))
+        per = [unit] * width if isinstance(unit, str) else list(unit)
+        if len(per) != width:
+            raise ParameterError(f"units[{name!r}]: {len(per)} units for {width} columns")
+        out.update({f"{name}_{c}": u for c, u in zip(labels, per, strict=True)})
+    return {k: v for k, v in out.items() if v}
+
+
 def flat_columns(fields: dict, columns: dict | None, n: int) -> tuple[list[str], np.ndarray]:
     """Flatten ``{name: (n,) or (n, k)}`` into field names and an (n, m) float array.
 
