@@ -358,3 +358,105 @@ def test_the_pointing_panel_is_scaled_to_the_tracking_phase():
     assert tracking_view([small, large, never]) == (2.5, (4_733_000_000, 30_000_000_000))
     assert tracking_view([never]) == (None, None)
     assert tracking_view([log({})]) == (None, None)
+
+
+# --------------------------------------------------------------------------------------------- shapes on screen
+ROLL_RGB, PITCH_RGB = (255, 90, 90), (90, 220, 120)
+LIMIT_02_RGB, LIMIT_05_RGB, ERROR_RGB = (240, 200, 40), (240, 70, 60), (255, 255, 255)
+ROLL_PERIOD_S, DURATION_S, ROLL_DEG, PITCH_DEG = 4.0, 40.0, 10.0, 5.0
+TRACKING_ERROR_DEG, ACQUIRED_S = 0.1, 3.0
+
+
+@pytest.fixture(scope="module")
+def shapes_png(tmp_path_factory):
+    """The real viewer's picture of ``workbench view``'s recording of a log whose shapes are known:
+    roll ±10° and pitch ±5° sines of period 4 s over 40 s, yaw constant; a pointing error of 50°
+    during a 3 s acquisition slew, then exactly 0.1°."""
+    folder = tmp_path_factory.mktemp("shapes")
+    t = np.arange(0.0, DURATION_S, 0.02)
+    t_ns = np.round(t * 1e9).astype(np.int64)
+    phase = 2 * np.pi * t / ROLL_PERIOD_S
+    rpy = np.radians(np.column_stack([ROLL_DEG * np.sin(phase), PITCH_DEG * np.sin(phase + 1.0),
+                                      np.full_like(t, 3.0)]))
+    error_deg = np.where(t < ACQUIRED_S, 50.0, TRACKING_ERROR_DEG)
+    log = folder / "shapes.mcap"
+    kpis = {"acquisition_time_s": ACQUIRED_S, "pointing_error_max_deg": TRACKING_ERROR_DEG}
+    with Recorder(log) as rec:
+        rec.write_signals("/vehicle", t_ns, {"rpy": rpy}, {"rpy": ["roll", "pitch", "yaw"]}, {"rpy": "rad"})
+        rec.write_signals("/pointing", t_ns, {"error_deg": error_deg}, units={"error_deg": "deg"})
+        rec.write_signals("/joints", t_ns, {"q": np.zeros((t.size, 3))}, {"q": list(AXES)}, {"q": "rad"})
+        rec.set_kpis(kpis)
+    rrd = folder / "shapes.rrd"
+    assert main([str(log)], save=str(rrd), spawn=False) == 0
+    return screenshot(rrd, folder / "shapes.png", size="2000x1300")
+
+
+def _pixels_of(png, rgb, tol=40):
+    """Boolean mask of the pixels within ``tol`` (L1) of a series colour, right half only (the
+    time-series panels; the 3D scene draws in colours of its own)."""
+    Image = pytest.importorskip("PIL.Image")
+    im = np.asarray(Image.open(png).convert("RGB")).astype(int)
+    mask = np.abs(im - np.asarray(rgb)).sum(axis=2) < tol
+    mask[:, : int(0.43 * im.shape[1])] = False
+    return mask
+
+
+def _curve(mask):
+    """Per pixel column the mean row of the curve's pixels (NaN where it has none)."""
+    count = mask.sum(axis=0)
+    rows = (mask * np.arange(mask.shape[0])[:, None]).sum(axis=0)
+    return np.where(count > 0, rows / np.maximum(count, 1), np.nan)
+
+
+def _crossings(y):
+    """Mid-line crossings of a curve with hysteresis (±30 % of its half-range)."""
+    y = y[np.isfinite(y)]
+    mid, half = (np.percentile(y, 95) + np.percentile(y, 5)) / 2, (np.percentile(y, 95) - np.percentile(y, 5)) / 2
+    state, n = 0, 0
+    for v in y:
+        s = 1 if v > mid + 0.3 * half else -1 if v < mid - 0.3 * half else 0
+        if s and state and s != state:
+            n += 1
+        state = s or state
+    return n
+
+
+@pytest.mark.slow
+def test_the_attitude_panel_draws_the_roll_and_pitch_sines(shapes_png):
+    """The attitude panel's roll curve crosses its mid-line twice per roll period (20 times in
+    40 s; vertical bars, as an earlier layout drew, or a flat line would not), and pitch's swing
+    on screen is half of roll's (the panel shares one axis: ±5° against ±10°)."""
+    roll, pitch = _curve(_pixels_of(shapes_png, ROLL_RGB)), _curve(_pixels_of(shapes_png, PITCH_RGB))
+    expected = 2 * DURATION_S / ROLL_PERIOD_S
+    assert abs(_crossings(roll) - expected) <= 2, (_crossings(roll), expected)
+    assert abs(_crossings(pitch) - expected) <= 2, (_crossings(pitch), expected)
+
+    def swing(y):
+        y = y[np.isfinite(y)]
+        return np.percentile(y, 97) - np.percentile(y, 3)
+
+    assert swing(pitch) / swing(roll) == pytest.approx(PITCH_DEG / ROLL_DEG, rel=0.15)
+    assert swing(roll) > 40  # a sine drawn over the panel's height, not a flat line
+
+
+@pytest.mark.slow
+def test_the_pointing_panel_shows_the_limits_and_the_tracking_error_to_scale(shapes_png):
+    """On the pointing panel the 0.2° and 0.5° limits are horizontal lines and the tracking error
+    (0.1°) a line below them, at heights in proportion: (y(0.2) − y(0.5)) / (y(0.1) − y(0.2)) = 3
+    on a linear axis from 0 — the acquisition slew (50°) runs off the top instead of flattening them."""
+    def row(mask, rows=slice(None)):
+        """The row of the one horizontal line of a colour within ``rows``, right of the legend
+        and of the slew."""
+        band = np.zeros_like(mask)
+        band[rows, int(0.7 * mask.shape[1]):] = mask[rows, int(0.7 * mask.shape[1]):]
+        found = np.flatnonzero(band.sum(axis=1) > 0.05 * mask.shape[1])
+        assert found.size and np.ptp(found) <= 8, found  # one horizontal line, a few pixels thick
+        return found.mean()
+
+    height = _pixels_of(shapes_png, ERROR_RGB).shape[0]
+    y02 = row(_pixels_of(shapes_png, LIMIT_02_RGB, 30))  # the one yellow line: it finds the panel
+    y05 = row(_pixels_of(shapes_png, LIMIT_05_RGB, 30), slice(max(0, int(y02 - 0.25 * height)), int(y02)))
+    y01 = row(_pixels_of(shapes_png, ERROR_RGB, 30), slice(int(y02) + 3, int(y02 + 0.1 * height)))
+    assert y05 < y02 < y01  # rows grow downwards
+    assert y01 - y05 > 0.04 * height  # readable: on an axis scaled by the 50° slew they would be 7 px apart
+    assert (y02 - y05) / (y01 - y02) == pytest.approx((0.5 - 0.2) / (0.2 - TRACKING_ERROR_DEG), rel=0.1)
