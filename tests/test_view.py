@@ -22,7 +22,7 @@ from workbench.sim import simulate  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 SCENARIO = ROOT / "scenarios" / "ship_tracking.toml"
-README_SHOT = ROOT / "tests" / "data" / "readme" / "rerun-ship_tracking.png"
+README_SHOT = ROOT / "docs" / "images" / "closed-loop.png"
 FRAMES = {"vehicle": "world/vehicle", "azimuth": "world/vehicle/azimuth",
           "cross_level": "world/vehicle/azimuth/cross_level",
           "elevation": "world/vehicle/azimuth/cross_level/elevation", "line_of_sight": "world/line_of_sight"}
