@@ -38,3 +38,18 @@ def test_an_existing_output_is_kept_without_force(argv, log, tmp_path, capsys):
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and str(out) in err[0] and "--force" in err[0], err
     assert out.read_bytes() == b"keep me"
+
+
+@pytest.mark.parametrize("name", ["validate-fig7-velocity-sign.png", "validate-sign.mcap"])
+def test_validate_keeps_its_earlier_plots_and_log_without_force(name, tmp_path, capsys):
+    """``validate`` writes fixed names (``validate-fig7-velocity-<law>.png`` …) into ``--out``: an
+    earlier one is refused before the run, and replaced with ``--force``."""
+    out = tmp_path / name
+    out.write_bytes(b"keep me")
+    assert main(["validate", "--duration", "1", "--repeats", "1", "--out", str(tmp_path)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and str(out) in err[0] and "--force" in err[0], err
+    assert out.read_bytes() == b"keep me"
+    assert main(["validate", "--duration", "1", "--repeats", "1", "--out", str(tmp_path),
+                 "--force", "--json"]) == 0
+    assert out.read_bytes() != b"keep me"

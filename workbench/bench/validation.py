@@ -131,6 +131,14 @@ def run(friction: str = "sign", duration: float = 20.0, repeats: int = 20) -> Va
     return Validation(t=t, tau=tau, siso=(q_s, v_s), multibody=(q_m, v_m), figures=figures)
 
 
+_FIGURES = (("velocity", "rad/s", "fig7-velocity"), ("position", "rad", "fig8-position"))
+
+
+def plot_paths(out_dir: Path, law: str) -> list[Path]:
+    """Where :func:`plot` writes its figures."""
+    return [out_dir / f"validate-{name}-{law}.png" for _, _, name in _FIGURES]
+
+
 def plot(result: Validation, out_dir: Path) -> list[Path]:
     """Figures in the manner of the paper's Figs. 7 (velocity) and 8 (position)."""
     import matplotlib
@@ -138,11 +146,11 @@ def plot(result: Validation, out_dir: Path) -> list[Path]:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    out_dir.mkdir(parents=True, exist_ok=True)
+    from workbench.io.plots import save_figure
+
     law = result.figures["friction"]
     paths = []
-    for index, (quantity, unit, name) in enumerate(
-            (("velocity", "rad/s", "fig7-velocity"), ("position", "rad", "fig8-position"))):
+    for index, ((quantity, unit, _), path) in enumerate(zip(_FIGURES, plot_paths(out_dir, law), strict=True)):
         which = 1 if quantity == "velocity" else 0
         fig, axes = plt.subplots(3, 1, figsize=(9, 7.5), sharex=True, constrained_layout=True)
         for ax_i, ax in enumerate(axes):
@@ -156,10 +164,7 @@ def plot(result: Validation, out_dir: Path) -> list[Path]:
         axes[-1].set_xlabel("time [s]")
         fig.suptitle(f"Fig. {7 + index} (reproduced): {quantity} of both models, "
                      f"τ = 11·sin(0.4πt) N·m, friction law '{law}'")
-        path = out_dir / f"validate-{name}-{law}.png"
-        fig.savefig(path, dpi=110)
-        plt.close(fig)
-        paths.append(path)
+        paths.append(save_figure(fig, path))
     return paths
 
 
@@ -176,7 +181,7 @@ def write_log(result: Validation, path: Path) -> Path:
     meta = {"scenario": {"name": f"validate-{result.figures['friction']}", "path": "",
                          "toml": ""},
             "run": {"seed": "0", "validation": json.dumps(result.figures)}}
-    # A regenerated artefact of `workbench validate`, like its plots: replaced on every run.
+    # The command refused an existing one without --force before the run.
     with Recorder(path, meta, overwrite=True) as rec:
         for name, (q, qd) in (("siso", result.siso), ("multibody", result.multibody)):
             rec.write_signals(f"/validate/{name}", t_ns, {"q": q, "qd": qd, "tau": result.tau},

@@ -9,9 +9,9 @@ the report (a table, or ``--json``).
 
 from __future__ import annotations
 
-from workbench.commands._options import options, positive_float, self_command
+from workbench.commands._options import force_option, options, positive_float, self_command
 
-_PAPER_ONLY = ("friction", "out", "repeats", "no_plots")
+_PAPER_ONLY = ("friction", "out", "repeats", "no_plots", "force")
 
 
 def add_parser(subparsers):
@@ -42,6 +42,7 @@ def add_parser(subparsers):
     p.add_argument("--repeats", type=int, default=None, metavar="N",
                    help="timed repetitions per model after a warm-up (median reported)")
     p.add_argument("--no-plots", action="store_true", help="skip writing the PNG figures")
+    force_option(p, "the plots and the log of an earlier validation")
     p.add_argument("--json", action="store_true", help="print one JSON object instead of a table")
     p.set_defaults(func=command)
     return p
@@ -68,10 +69,16 @@ def command(args) -> int:
     args.repeats = 20 if args.repeats is None else args.repeats
     if args.repeats < 1:
         raise WorkbenchError(f"--repeats: must be >= 1, got {args.repeats}")
+    from workbench.io.outputs import refuse_overwrite
+
+    out = Path(args.out)
+    log = out / f"validate-{args.friction}.mcap"
+    for path in ([] if args.no_plots else validation.plot_paths(out, args.friction)) + [log]:
+        refuse_overwrite(path, args.force)  # before minutes of work, not after
     result = validation.run(friction=args.friction, duration=args.duration, repeats=args.repeats)
-    paths = validation.plot(result, Path(args.out)) if not args.no_plots else []
+    paths = validation.plot(result, out) if not args.no_plots else []
     result.figures["plots"] = [str(p) for p in paths]
-    log = validation.write_log(result, Path(args.out) / f"validate-{args.friction}.mcap")
+    log = validation.write_log(result, log)
     result.figures["log"] = str(log)
     if args.json:
         print(json.dumps(result.figures, indent=2))
