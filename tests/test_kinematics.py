@@ -340,3 +340,15 @@ def test_dhparams_frozen_and_read_only():
 def test_bad_input_raises_parameter_error_naming_it(call, name):
     with pytest.raises(ParameterError, match=name):
         call()
+
+
+def test_the_elevation_axis_in_the_dish_frame_is_the_chains_z2():
+    """``elevation_axis`` (closed form from α₃) against the chain: frame 2's z seen from the dish
+    frame, at random joint angles."""
+    from workbench.models.kinematics import elevation_axis, joint_frames
+
+    rng = np.random.default_rng(3)
+    for q in rng.uniform(-np.pi, np.pi, (20, 3)):
+        frames = joint_frames(q)
+        z2_in_dish = frames[3, :3, :3].T @ frames[2, :3, 2]
+        np.testing.assert_allclose(z2_in_dish, elevation_axis(), atol=1e-12)

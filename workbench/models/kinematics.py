@@ -147,6 +147,19 @@ def joint_frames(q, dh: DHParams | None = None) -> np.ndarray:
     return np.stack(frames, axis=-3)
 
 
+def elevation_axis(dh: DHParams | None = None) -> np.ndarray:
+    """The elevation joint's axis ``z₂`` in the dish frame: ``Rx(−α₃)·ẑ = (0, sin α₃, cos α₃)``,
+    whatever the joint angles (the elevation joint turns the dish frame about it)."""
+    alpha = (dh or DHParams.paper()).alpha[2]
+    return np.array([0.0, np.sin(alpha), np.cos(alpha)])
+
+
+SINGULAR_BORESIGHT_DEG = 1.0
+"""A boresight closer than this to the elevation axis is a singular mount: the elevation joint
+would spin the beam about itself instead of raising it, and the inverse kinematics has no
+solution off that line."""
+
+
 def fkine(q, dh: DHParams | None = None) -> np.ndarray:
     """Antenna transform ``T_A = T_vehicle_dish`` of eq. (4).
 

@@ -147,6 +147,16 @@ class Antenna(Section):
             raise ValueError("friction 'stribeck' needs static_friction_nm")
         if not np.linalg.norm(self.boresight) > 0:
             raise ValueError("boresight must be a non-zero vector")
+        from workbench.models.kinematics import SINGULAR_BORESIGHT_DEG, DHParams, elevation_axis
+
+        axis = elevation_axis(DHParams.paper(d1=self.d1_m))
+        b = np.asarray(self.boresight, dtype=float) / np.linalg.norm(self.boresight)
+        off = float(np.degrees(np.arccos(min(1.0, abs(float(b @ axis))))))
+        if off < SINGULAR_BORESIGHT_DEG:
+            raise ValueError(f"boresight {list(self.boresight)} lies along the elevation axis "
+                             f"{np.round(axis, 6).tolist()} ({off:.2g}° from it, dish frame): the "
+                             f"elevation joint cannot raise the beam (a singular mount); the "
+                             f"boresight is perpendicular to that axis, as the default [0, 0, 1]")
         if self.transmission is not None:
             given = self.transmission.motor_side_inertia_kg_m2 is not None
             if self.drive is not None and given:
