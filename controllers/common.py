@@ -24,7 +24,6 @@ without differentiating the tracker's noise twice, at the price of a lag of ``2/
 
 from __future__ import annotations
 
-import functools
 import math
 from dataclasses import dataclass
 from typing import Any, Literal
@@ -35,6 +34,7 @@ import numpy as np
 import workbench._numba_cache  # noqa: F401  (before any @njit: cross-file stale-cache safety)
 from workbench import AXES
 from workbench.components import Input, Output
+from workbench.components.design_cache import cached
 from workbench.components.schema import NonNegative, Positive, Section
 from workbench.errors import WorkbenchError
 from workbench.models.angles import wrap
@@ -258,12 +258,10 @@ def estimator_path(ctx) -> tuple[EstimatorPath | None, str | None]:
     p = {k: np.asarray(v, dtype=float) for k, v in model.params.items()
          if isinstance(v, (int, float, np.ndarray, list, tuple))}
     if all(k in p for k in ("F", "Q", "H", "R")):
-        import control as ct
-
         n = int(round(math.sqrt(p["F"].size)))
         F, Q = p["F"].reshape(n, n), p["Q"].reshape(n, n)
         H, R = p["H"].reshape(-1, n), p["R"].reshape(2, 2)
-        _, P, _ = ct.dlqe(F, np.eye(n), H, Q, R)
+        P = np.asarray(_dlqe_covariance(*(_tuples(m) for m in (F, Q, H, R))))
         M = P @ H.T @ np.linalg.inv(H @ P @ H.T + R)
         A = (np.eye(n) - M @ H) @ F
         C = np.eye(n)[:2]
@@ -395,7 +393,18 @@ def reference_filter(hz: float, T: float) -> np.ndarray:
     return _reference_filter(float(hz), float(T)).copy()
 
 
-@functools.lru_cache(maxsize=64)
+@cached
+def _dlqe_covariance(F, Q, H, R):
+    """The steady-state predicted covariance of a Kalman filter (``control.dlqe``), as nested
+    tuples (hashable, for the design cache)."""
+    import control as ct
+
+    F, Q, H, R = (np.asarray(m, dtype=float) for m in (F, Q, H, R))
+    _, P, _ = ct.dlqe(F, np.eye(F.shape[0]), H, Q, R)
+    return _tuples(np.asarray(P))
+
+
+@cached
 def _reference_filter(hz: float, T: float) -> np.ndarray:
     import control as ct
 

@@ -30,13 +30,13 @@ Margins, poles and bandwidths of the designed loops: :mod:`controllers.report`.
 
 from __future__ import annotations
 
-import functools
 import math
 from dataclasses import dataclass
 
 import numpy as np
 
 from controllers.common import AxisModel
+from workbench.components.design_cache import cached
 from workbench.errors import WorkbenchError
 
 
@@ -416,7 +416,7 @@ def pid_tf(g: PidGains, T: float):
     return C
 
 
-@functools.lru_cache(maxsize=512)  # design-time work: a sweep re-runs the same designs
+@cached  # design-time work: a sweep re-runs the same designs, a later run loads them
 def design_pid(model: AxisModel, crossover_hz: float, phase_margin_deg: float,
                integral_ratio: float = 0.2, derivative_filter_hz: float | None = None) -> PidGains:
     """PID gains that put the loop's crossover at ``crossover_hz`` with ``phase_margin_deg``.
@@ -476,6 +476,7 @@ class CascadeGains:
 # --------------------------------------------------------------------------------------------
 # The transmission's frequencies and the rate loop's filters
 
+@cached
 def chain_frequencies(model: AxisModel) -> dict:
     """The linear chain's resonances (its poles but the rigid body's, ``(Hz, ζ)``, lowest first)
     and anti-resonances: the zeros of motor torque → hub rate (what the rate loop measures: the
@@ -572,7 +573,7 @@ def pi_tf(kp: float, ki: float, T: float):
     return C + ki * T / (z - 1) if ki else C
 
 
-@functools.lru_cache(maxsize=512)  # design-time work: a sweep re-runs the same designs
+@cached  # design-time work: a sweep re-runs the same designs, a later run loads them
 def design_cascade(model: AxisModel, rate_crossover_hz: float, rate_phase_margin_deg: float,
                    position_crossover_hz: float, position_integral_ratio: float = 0.0,
                    filters: tuple = ()) -> CascadeGains:
@@ -666,6 +667,7 @@ class LqgDesign:
     method: str = "dlqr"
 
 
+@cached
 def design_lqg(model: AxisModel, q, r: float, angle_noise: float, torque_noise: float,
                method: str = "dlqr") -> LqgDesign:
     """LQR on ``[∫e, θ, ω]`` and the stationary Kalman filter on angle measurements.

@@ -53,11 +53,12 @@ def design_kalman(dt: float, angle_noise: float, rate_noise: float, accel_psd: f
     bias_walk : float
         Gyro bias random walk [rad/s/√s].
     """
-    from filterpy.common import Q_discrete_white_noise
-
     F = np.array([[1.0, dt, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]])
     Q = np.zeros((3, 3))
-    Q[:2, :2] = Q_discrete_white_noise(dim=2, dt=dt, var=accel_psd)
+    # The exact discretisation of a white angular acceleration of PSD q on (angle, rate) (Van
+    # Loan): q·[[T³/3, T²/2], [T²/2, T]], filterpy's Q_continuous_white_noise (the tests compare;
+    # importing filterpy here would cost half a second of scipy.stats at every start-up).
+    Q[:2, :2] = accel_psd * np.array([[dt**3 / 3.0, dt**2 / 2.0], [dt**2 / 2.0, dt]])
     Q[2, 2] = bias_walk**2 * dt
     H = np.array([[1.0, 0.0, 0.0], [0.0, 1.0, 1.0]])
     R = np.diag([angle_noise**2, rate_noise**2])

@@ -53,7 +53,7 @@ class KalmanConfig(JointInputs):
     type: Literal["kalman"] = "kalman"
     angle_noise_deg: Positive | None = None  # default: the encoder's count/√12
     rate_noise_deg_s: Positive | None = None  # default: the gyros' white noise per sample
-    accel_psd_deg2_s3: Positive = 2000.0  # how hard the axis may be driven (random-walk rate)
+    accel_psd_deg2_s3: Positive = 2.0  # how hard the axis may be driven (PSD of a white angular acceleration)
     bias_walk_deg_s_sqrt_s: NonNegative | None = None  # default: the gyros' bias instability
     initial_bias_deg_s: NonNegative | None = None  # default: the gyros' turn-on repeatability
 

@@ -111,7 +111,7 @@ def test_frozen_gain_is_the_steady_state_gain_of_the_riccati_equation():
 
     from estimators.axis import STEADY_STEPS, STEADY_TOL, kalman_covariance_flat
 
-    d = design_kalman(1e-3, np.radians(0.003), np.radians(0.05), np.radians(1.0) ** 2 * 2000,
+    d = design_kalman(1e-3, np.radians(0.003), np.radians(0.05), np.radians(1.0) ** 2 * 2.0,
                       np.radians(0.002))
     P, K = d.P0.ravel().copy(), np.empty(6)
     flat = [m.ravel().copy() for m in (d.F, d.Q, d.H, d.R)]
@@ -139,3 +139,18 @@ def test_frozen_gain_is_the_steady_state_gain_of_the_riccati_equation():
         if j % 7 == 0 or j > n - 10:
             worst = max(worst, np.max(np.abs(xs[j, 2] - kf.x[:, 0])))
     assert worst < 1e-9
+
+
+@pytest.mark.parametrize("dt, psd", [(1e-3, 1.0), (5e-3, 0.3), (0.02, 7.0)])
+def test_process_noise_is_the_exact_discretisation_of_white_acceleration(dt, psd):
+    """Q of (angle, rate) is filterpy's Q_continuous_white_noise (and the Van Loan matrix
+    exponential): ``accel_psd`` is a PSD [rad²/s³], whatever the filter's rate."""
+    from filterpy.common import Q_continuous_white_noise
+    from scipy.linalg import expm
+
+    Q = design_kalman(dt, angle_noise=1e-4, rate_noise=1e-3, accel_psd=psd, bias_walk=1e-4).Q
+    np.testing.assert_allclose(Q[:2, :2], Q_continuous_white_noise(dim=2, dt=dt, spectral_density=psd),
+                               rtol=1e-12)
+    A, G = np.array([[0.0, 1.0], [0.0, 0.0]]), np.array([[0.0], [1.0]])
+    M = expm(np.block([[-A, psd * G @ G.T], [np.zeros((2, 2)), A.T]]) * dt)  # Van Loan
+    np.testing.assert_allclose(Q[:2, :2], M[2:, 2:].T @ M[:2, 2:], rtol=1e-9)

@@ -49,6 +49,18 @@ def project_stamp() -> bytes:
     return digest.digest()
 
 
+@functools.lru_cache(maxsize=1)
+def source_stamp() -> bytes:
+    """Hash of every project source file (computed once per process): the stamp of design-time
+    results (:mod:`workbench.components.design_cache`), which any Python file may shape."""
+    digest = hashlib.sha256()
+    for package in _PACKAGES:
+        for path in sorted((_ROOT / package).rglob("*.py")):
+            digest.update(str(path.relative_to(_ROOT)).encode())
+            digest.update(hashlib.sha256(path.read_bytes()).digest())
+    return digest.digest()
+
+
 class _ProjectStamp:
     """Mixin: the project-wide stamp, with the function's own source stamp for code outside it."""
 

@@ -26,12 +26,11 @@ from abc import ABC, abstractmethod
 from collections.abc import Callable
 from dataclasses import dataclass, fields
 from pathlib import Path
-from typing import Annotated, Literal
+from typing import Annotated, Any, Literal
 
 import numba as nb
 import numpy as np
 from pydantic import Field, TypeAdapter, model_validator
-from scipy.interpolate import CubicSpline
 
 import workbench._numba_cache  # noqa: F401  (before any @njit: cross-file stale-cache safety)
 from workbench.components.schema import Fraction, NonNegative, Positive, Section, rad
@@ -571,7 +570,7 @@ _ATTITUDE, _PATH = ("t", "roll", "pitch", "yaw"), ("x", "y", "z")
 class RecordedMotion(VehicleMotion):
     path: Path
     offset: float
-    spline: CubicSpline  # file time -> (roll, pitch, unwrapped yaw, x, y, z)
+    spline: Any  # scipy's CubicSpline: file time -> (roll, pitch, unwrapped yaw, x, y, z)
 
     def _evaluate(self, t):
         tf = t + self.offset
@@ -606,6 +605,8 @@ def _build_recorded(cfg: RecordedVehicle, rng, base_dir):
     # Unwrap yaw so that a ±π crossing is not interpolated as a full turn the other way.
     y = [cols["roll"], cols["pitch"], np.unwrap(cols["yaw"])]
     y += [cols.get(n, np.zeros_like(t)) for n in _PATH]
+    from scipy.interpolate import CubicSpline  # only for a recorded track (half a second to import)
+
     return RecordedMotion(path, cfg.time_offset_s, CubicSpline(t, np.stack(y, axis=-1), axis=0))
 
 

@@ -23,6 +23,14 @@ type               slot columns                                module
 built sensor offline on a truth record (tests, noise studies).
 """
 
-from workbench.sensors.offline import drive
-
 __all__ = ["drive"]
+
+
+def __getattr__(name):
+    """:func:`drive` on first use: its compiled loop is not needed by a run (a quarter of a
+    second of start-up)."""
+    if name == "drive":
+        from workbench.sensors.offline import drive
+
+        return drive
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
