@@ -115,11 +115,73 @@ def test_recover_of_the_foxglove_file_cut_before_its_summary_loses_nothing():
     assert log.metadata == intact.metadata  # scenario, run, KPIs and status were all written
 
 
-def test_recover_stops_at_the_corrupt_chunk():
+def _messages_by_chunk(path):
+    """The intact file's messages, per chunk in file order, read by the mcap library itself:
+    ``[(chunk offset, {topic: [log times]})]``."""
+    from mcap.reader import make_reader
+    from mcap.stream_reader import Chunk, Message, StreamReader, breakup_chunk
+
+    with open(path, "rb") as f:
+        summary = make_reader(f).get_summary()
+    offsets = sorted(c.chunk_start_offset for c in summary.chunk_indexes)
+    topics = {c.id: c.topic for c in summary.channels.values()}
+    out = []
+    with open(path, "rb") as f:
+        chunks = [r for r in StreamReader(f, emit_chunks=True).records if isinstance(r, Chunk)]
+    for offset, chunk in zip(offsets, chunks, strict=True):
+        times: dict[str, list[int]] = {}
+        for r in breakup_chunk(chunk):
+            if isinstance(r, Message):
+                times.setdefault(topics[r.channel_id], []).append(r.log_time)
+        out.append((offset, times))
+    return out
+
+
+def _recovered_is_the_intact_file_without(log, intact, lost: dict) -> None:
+    """Every topic recovered is the intact one without the messages at the ``lost`` times."""
+    for topic, fields in intact.topics.items():
+        keep = ~np.isin(fields["time_ns"], lost.get(topic, []))
+        if not keep.any():
+            assert topic not in log.topics
+            continue
+        for name, values in fields.items():
+            np.testing.assert_array_equal(log.topics[topic][name], values[keep], err_msg=topic)
+
+
+def test_recover_skips_the_corrupt_chunk_and_reads_every_intact_one_after_it():
+    """The chunk at byte 30693 fails its CRC: the scan skips exactly it (its framing is intact)
+    and reads every later chunk — what is recovered is the intact file less that chunk's
+    messages, as the mcap library reads them from the intact file."""
     intact = read_log(BAD / "mcap" / "run.mcap")
     log = read_log(BAD / "mcap" / "corrupt_chunk.mcap", recover=True)
-    assert log.recovery["damage"] == "corrupt: the chunk at byte 30693: CRC mismatch (its data is damaged)"
-    _same_prefix(log, intact)
+    rec = log.recovery
+    assert rec["damage"] == "corrupt: the chunk at byte 30693: CRC mismatch (its data is damaged)"
+    by_chunk = dict(_messages_by_chunk(BAD / "mcap" / "run.mcap"))
+    lost = by_chunk[30693]
+    assert [(s["offset"], s["damage"]) for s in rec["skipped"]] == [(30693, rec["damage"])]
+    total = sum(len(t) for times in by_chunk.values() for t in times.values())
+    assert rec["messages"] == total - sum(len(t) for t in lost.values())
+    _recovered_is_the_intact_file_without(log, intact, lost)
+    assert log.metadata["status"] == intact.metadata["status"]  # written after the damage
+
+
+def test_recover_resynchronises_past_a_chunk_whose_header_is_damaged(tmp_path):
+    """Flipped bytes in a chunk record's own header (its length is garbage): the scan searches
+    for the next intact chunk and goes on from there; only that chunk's messages are lost."""
+    run = (BAD / "mcap" / "run.mcap").read_bytes()
+    by_chunk = _messages_by_chunk(BAD / "mcap" / "run.mcap")
+    offset, lost = by_chunk[len(by_chunk) // 2]
+    damaged = bytearray(run)
+    for i in range(offset + 1, offset + 9):  # the 8 length bytes after the opcode
+        damaged[i] ^= 0x5A
+    path = tmp_path / "bad_chunk_header.mcap"
+    path.write_bytes(bytes(damaged))
+    intact = read_log(BAD / "mcap" / "run.mcap")
+    log = read_log(path, recover=True)
+    skipped = log.recovery["skipped"]
+    assert len(skipped) == 1 and skipped[0]["offset"] == offset
+    assert skipped[0]["offset"] + skipped[0]["bytes"] == by_chunk[len(by_chunk) // 2 + 1][0]
+    _recovered_is_the_intact_file_without(log, intact, lost)
 
 
 def test_without_recover_every_reader_says_damaged_and_suggests_recover():
@@ -140,9 +202,14 @@ def test_recover_on_an_intact_log_is_the_normal_read():
 def test_info_and_replay_recover_json(capsys):
     assert main(["info", str(BAD / "mcap" / "corrupt_chunk.mcap"), "--recover", "--json"]) == 0
     d = json.loads(capsys.readouterr().out)
+    assert d["recovered"]["offset"] == 30693 and d["message_count"] == 511
+    assert d["recovered"]["skipped"] == [{"offset": 30693, "bytes": 2169,
+                                          "damage": d["recovered"]["damage"]}]
+    assert main(["info", str(BAD / "mcap" / "truncated_mid_chunk.mcap"), "--recover", "--json"]) == 0
+    d = json.loads(capsys.readouterr().out)
     assert d["recovered"]["offset"] == 30693 and d["message_count"] == 265
     assert d["recovered"]["topics"]["/joints"] == 50
-    assert main(["replay", str(BAD / "mcap" / "corrupt_chunk.mcap"), "--estimator", "kalman",
+    assert main(["replay", str(BAD / "mcap" / "truncated_mid_chunk.mcap"), "--estimator", "kalman",
                  "--recover", "--json"]) == 0
     d = json.loads(capsys.readouterr().out)
     topics = d["recovered"]["topics"]
@@ -182,7 +249,7 @@ def test_csv_recover_keeps_the_rows_before_the_damage():
     (["run", "scenario/rate_sensor.toml", "--no-log"], 2, "sensors.gyro.rate_hz"),
     (["info", "mcap/truncated_mid_chunk.mcap"], 2, "--recover"),
     (["replay", "mcap/corrupt_chunk.mcap", "--estimator", "kalman", "--recover"], 0,
-     "recovered 265 messages"),
+     "recovered 511 messages skipping 1 damaged stretch"),
 ])
 def test_real_process_exit_status_and_no_traceback(args, status, fragment):
     proc = subprocess.run([sys.executable, "-m", "workbench", *args], cwd=BAD,

@@ -383,8 +383,25 @@ def _recovery(found, exc: DamagedLog) -> dict:
     """What a scan recovered, for :attr:`Log.recovery` and ``info(…)["recovered"]``."""
     damage, offset = (found.damage, found.offset) if found.damage else (exc.what, exc.offset)
     topics = {t: n for t, n in found.topic_counts().items() if n}
+    skipped = list(getattr(found, "skipped", [])) or [
+        {"offset": int(offset), "bytes": int(found.size - offset), "damage": damage}]
     return {"damage": damage, "offset": int(offset), "size": int(found.size),
-            "messages": int(found.message_count), "topics": topics}
+            "messages": int(found.message_count), "topics": topics, "skipped": skipped,
+            "orphaned": int(getattr(found, "orphaned", 0))}
+
+
+def recovery_extent(rec: dict) -> str:
+    """Where the recovered messages come from: ``before byte O of S`` when the damage runs to
+    the end of the file, else the byte ranges skipped (every intact chunk after them is read)."""
+    skipped = rec.get("skipped") or []
+    if not skipped or (len(skipped) == 1 and skipped[0]["offset"] + skipped[0]["bytes"] >= rec["size"]):
+        return f"before byte {rec['offset']} of {rec['size']}"
+    ranges = ", ".join(f"{s['offset']}-{s['offset'] + s['bytes']}" for s in skipped)
+    n = len(skipped)
+    text = f"skipping {n} damaged stretch{'es' * (n != 1)} (bytes {ranges} of {rec['size']})"
+    if rec.get("orphaned"):
+        text += f", {rec['orphaned']} messages on channels only the damaged part declared dropped"
+    return text
 
 
 def schema_names(path, *, recover: bool = False) -> set[str]:
@@ -403,8 +420,11 @@ def schema_names(path, *, recover: bool = False) -> set[str]:
 def format_recovery(path, rec: dict) -> str:
     """One line: how many messages were recovered, from which topics, where the damage starts."""
     topics = ", ".join(f"{t} {n}" for t, n in rec["topics"].items()) or "no topics"
-    return (f"{path}: recovered {rec['messages']} messages before the damage at byte "
-            f"{rec['offset']} of {rec['size']} ({topics}); damage: {rec['damage']}")
+    extent = recovery_extent(rec)
+    where = f"the damage at byte {rec['offset']} of {rec['size']}" if extent.startswith("before") else None
+    return (f"{path}: recovered {rec['messages']} messages "
+            + (f"before {where}" if where else extent)
+            + f" ({topics}); damage: {rec['damage']}")
 
 
 def _decode_channel(desc, parts: list) -> dict[str, np.ndarray]:
@@ -537,8 +557,10 @@ def format_info(d: dict) -> str:
     if rec:
         topics = sum(1 for n in rec["topics"].values() if n)
         w(f"  damaged   {rec['damage']}\n")
-        w(f"  recovered {rec['messages']} messages from {topics} topic{'s' * (topics != 1)}, before byte "
-          f"{rec['offset']} of {rec['size']}\n")
+        w(f"  recovered {rec['messages']} messages from {topics} topic{'s' * (topics != 1)}, "
+          f"{recovery_extent(rec)}\n")
+        for s in rec.get("skipped", [])[1:]:
+            w(f"  damaged   {s['damage']}\n")
     status = d.get("status") or "unknown"
     if d.get("reason"):
         status += f" ({d['reason']})"

@@ -4,9 +4,14 @@ A log can be damaged in three ways: cut short (the writer was killed before it w
 and the footer), corrupted (flipped bytes: a chunk fails its CRC or does not decompress), or
 unfinished (a footer without a summary section). :func:`check` finds which, cheaply, from the
 footer, the summary and the CRCs the writer stored. :func:`scan` reads the records one by one
-from the start of the file, without the summary or the indexes, and keeps every message up to
-the first damaged record: complete chunks are kept only when they decompress and match their CRC;
-the chunk a truncation cut is decompressed as far as its data goes (whole records only).
+from the start of the file, without the summary or the indexes, and keeps every intact message:
+complete chunks are kept only when they decompress and match their CRC; a damaged record is
+skipped and the scan goes on with the next record — when the damage is in a record's own header
+(its length cannot be trusted), with the next intact chunk it finds further on (a chunk record
+that parses, decompresses to the size it announces and matches its CRC); the chunk a truncation
+cut is decompressed as far as its data goes (whole records only). Messages after a skip on a
+channel that only the damaged part declared are decoded with the channel and schema records of
+the file's summary when it is intact, else dropped and counted.
 
 Everything here is bounded by the file: no length read from the file is trusted before it is
 checked against the bytes that are there, and decompression stops at the size a chunk announces.
@@ -23,7 +28,7 @@ from pathlib import Path
 from workbench.errors import WorkbenchError, read_user_file
 
 MAGIC = b"\x89MCAP0\r\n"
-RECOVER_HINT = "`--recover` (workbench info, workbench replay) reads the messages before the damage"
+RECOVER_HINT = "`--recover` (workbench info, workbench replay) reads every intact message"
 
 _NAMES = {0x01: "header", 0x02: "footer", 0x03: "schema", 0x04: "channel", 0x05: "message",
           0x06: "chunk", 0x07: "message index", 0x08: "chunk index", 0x09: "attachment",
@@ -293,6 +298,11 @@ class Scan:
     size: int = 0
     data_end: bool = False
     counted: int = 0  # messages checked but not kept (``scan(…, keep=False)``)
+    skipped: list = field(default_factory=list)
+    """The damaged stretches the scan skipped: ``{"offset", "bytes", "damage"}`` each, in file
+    order (the first is :attr:`damage` at :attr:`offset`)."""
+    orphaned: int = 0
+    """Messages after a skip on a channel no intact record declared (dropped)."""
 
     @property
     def message_count(self) -> int:
@@ -306,10 +316,12 @@ class Scan:
         return out
 
 
-def _inner(data: bytes, schemas, channels, messages, *, partial: bool) -> int:
+def _inner(data: bytes, schemas, channels, messages, *, partial: bool, orphans=None) -> int:
     """Parse the records of a decompressed chunk into the dicts given; returns the records read.
 
-    ``partial``: stop quietly at a record that runs past the end (the data of a cut chunk)."""
+    ``partial``: stop quietly at a record that runs past the end (the data of a cut chunk).
+    ``orphans``: a one-entry list counting messages on undeclared channels instead of failing
+    (after a skipped record, which may have declared them)."""
     from mcap.records import Channel, Schema
 
     pos, n = 0, 0
@@ -329,6 +341,11 @@ def _inner(data: bytes, schemas, channels, messages, *, partial: bool) -> int:
                 raise _Bad(f"message at chunk byte {pos} is {length} bytes, shorter than its header")
             channel_id, _, log_time = struct.unpack_from("<HIQ", body)
             if channel_id not in channels:
+                if orphans is not None:
+                    orphans[0] += 1
+                    pos += 9 + length
+                    n += 1
+                    continue
                 raise _Bad(f"message at chunk byte {pos} on channel {channel_id}, which no "
                            f"channel record declared")
             times, datas = messages.setdefault(channel_id, ([], []))
@@ -357,61 +374,178 @@ def _chunk_head(body: bytes):
     return size, crc, compression, records_length, s.count
 
 
-def scan(path, *, keep: bool = True) -> Scan:
-    """Read an MCAP file record by record from the start, up to its first damage.
+def _chunk_records(body: bytes) -> bytes:
+    """The decompressed, CRC-checked records of a chunk record's body (:class:`_Bad` if not)."""
+    c_size, c_crc, compression, records_length, at = _chunk_head(body)
+    if at + records_length > len(body):
+        raise _Bad(f"its records length {records_length} does not fit its {len(body)} bytes")
+    try:
+        raw = inflate(compression, body[at:at + records_length], c_size)
+    except ValueError as exc:
+        raise _Bad(str(exc)) from None
+    if c_crc and zlib.crc32(raw) != c_crc:
+        raise _Bad("CRC mismatch (its data is damaged)")
+    return raw
 
-    Never raises for damage (the result says where it starts); only a missing file or one that
-    is not MCAP raise :class:`~workbench.errors.WorkbenchError`. ``keep=False`` checks without
-    keeping the messages (constant memory).
+
+_COMPRESSIONS = (b"", b"zstd", b"lz4")
+
+
+def _next_chunk(f, start: int, size: int) -> int | None:
+    """The offset of the next intact chunk record at or after ``start``: an opcode 0x06 whose
+    length fits the file and whose body parses, decompresses and matches its CRC. ``None``: none
+    (the rest of the file is damaged or holds no chunk)."""
+    f.seek(start)
+    data = f.read(size - start)
+    at = data.find(b"\x06")
+    while at != -1:
+        if at + 9 + 40 <= len(data):
+            (length,) = struct.unpack_from("<Q", data, at + 1)
+            # a chunk header: 4 times, a CRC, then the compression's name (length-prefixed)
+            name_len = struct.unpack_from("<I", data, at + 9 + 28)[0] if at + 9 + 32 <= len(data) else -1
+            if 9 + length <= len(data) - at and 0 <= name_len <= 4 and \
+                    data[at + 9 + 32:at + 9 + 32 + name_len] in _COMPRESSIONS:
+                try:
+                    _chunk_records(data[at + 9:at + 9 + length])
+                    return start + at
+                except _Bad:
+                    pass
+        at = data.find(b"\x06", at + 1)
+    return None
+
+
+def _summary_declarations(f, size: int):
+    """``(schemas, channels)`` by id from the file's summary section, when its footer and
+    records are intact; empty otherwise."""
+    from mcap.records import Channel, Schema
+
+    schemas: dict = {}
+    channels: dict = {}
+    if size < len(MAGIC) * 2 + _FOOTER_SIZE:
+        return schemas, channels
+    f.seek(size - len(MAGIC) - _FOOTER_SIZE)
+    tail = f.read(_FOOTER_SIZE + len(MAGIC))
+    opcode, length = struct.unpack_from("<BQ", tail)
+    if tail[-len(MAGIC):] != MAGIC or opcode != 0x02 or length != 20:
+        return schemas, channels
+    start = struct.unpack_from("<Q", tail, 9)[0]
+    end = size - len(MAGIC) - _FOOTER_SIZE
+    if not len(MAGIC) < start < end:
+        return schemas, channels
+    f.seek(start)
+    data = f.read(end - start)
+    pos = 0
+    try:
+        while pos + 9 <= len(data):
+            opcode, length = struct.unpack_from("<BQ", data, pos)
+            if pos + 9 + length > len(data):
+                break
+            body = data[pos + 9:pos + 9 + length]
+            if opcode == 0x03:
+                schema = _parse(Schema, body)
+                schemas[schema.id] = schema
+            elif opcode == 0x04:
+                channel = _parse(Channel, body)
+                channels[channel.id] = channel
+            pos += 9 + length
+    except _Bad:
+        pass
+    return schemas, channels
+
+
+def scan(path, *, keep: bool = True) -> Scan:
+    """Read an MCAP file record by record from the start, skipping what is damaged.
+
+    Never raises for damage (the result says where it starts and what was skipped); only a
+    missing file or one that is not MCAP raise :class:`~workbench.errors.WorkbenchError`.
+    ``keep=False`` checks without keeping the messages (constant memory).
     """
     from mcap.records import Channel, Metadata, Schema
 
     p, size = _head(path)
     out = Scan(size=size)
+    first: int | None = None  # the offset of the first damage
+    orphans = None  # after a skip: [messages on channels no intact record declared]
+    summary = None
+
+    def skip(what: str, at: int, n: int) -> None:
+        nonlocal first, orphans
+        if first is None:
+            out.damage, first = what, at
+        out.skipped.append({"offset": int(at), "bytes": int(n), "damage": what})
+        orphans = orphans or [0]
+
+    def resync(at: int) -> int | None:
+        """The next intact chunk after damage at ``at`` (its header untrustworthy)."""
+        return _next_chunk(f, at + 1, size)
+
     with open(p, "rb") as f:
         pos = len(MAGIC)
         f.seek(pos)
         while True:
             out.offset = pos
             if pos == size:
-                out.damage = f"truncated: the file ends at byte {size} inside the data section"
+                what = f"truncated: the file ends at byte {size} inside the data section"
+                if first is None:
+                    out.damage = what
                 break
+            f.seek(pos)
             head = f.read(9)
             if len(head) < 9:
-                out.damage = f"truncated: a record header at byte {pos} is cut short"
+                if first is None:
+                    out.damage = f"truncated: a record header at byte {pos} is cut short"
                 break
             opcode, length = struct.unpack("<BQ", head)
             name = _NAMES.get(opcode, f"record (opcode {opcode:#04x})")
             if opcode == 0 or 0x10 <= opcode < 0x80:
-                out.damage = f"corrupt: unknown record opcode {opcode:#04x} at byte {pos}"
-                break
+                what = f"corrupt: unknown record opcode {opcode:#04x} at byte {pos}"
+                nxt = resync(pos)
+                if nxt is None:
+                    if first is None:
+                        out.damage = what
+                    break
+                skip(what, pos, nxt - pos)
+                pos = nxt
+                continue
             available = size - pos - 9
             if length > available:
+                nxt = resync(pos)
+                if nxt is not None:  # a damaged length, not the end of a cut file
+                    skip(f"corrupt: the {name} at byte {pos} announces {length} bytes, more than "
+                         f"the file holds", pos, nxt - pos)
+                    pos = nxt
+                    continue
                 if length == 2**64 - 1:  # a streaming writer's placeholder, never filled in
-                    out.damage = (f"truncated: the {name} at byte {pos} was still being written "
-                                  f"({available} bytes of it are there)")
+                    what = (f"truncated: the {name} at byte {pos} was still being written "
+                            f"({available} bytes of it are there)")
                 else:
-                    out.damage = (f"truncated: the {name} at byte {pos} is cut short "
-                                  f"({available} of its {length} bytes are there)")
+                    what = (f"truncated: the {name} at byte {pos} is cut short "
+                            f"({available} of its {length} bytes are there)")
+                if first is None:
+                    out.damage = what
+                else:
+                    out.skipped.append({"offset": int(pos), "bytes": int(size - pos), "damage": what})
                 if opcode == 0x06:
-                    _partial_chunk(f.read(available), out)
+                    _partial_chunk(f.read(available), out, orphans)
                 break
             body = f.read(length)
             try:
                 if opcode == 0x06:
-                    c_size, c_crc, compression, records_length, at = _chunk_head(body)
-                    if at + records_length > length:
-                        raise _Bad(f"its records length {records_length} does not fit its "
-                                   f"{length} bytes")
-                    try:
-                        raw = inflate(compression, body[at:at + records_length], c_size)
-                    except ValueError as exc:
-                        raise _Bad(str(exc)) from None
-                    if c_crc and zlib.crc32(raw) != c_crc:
-                        raise _Bad("CRC mismatch (its data is damaged)")
+                    raw = _chunk_records(body)
                     schemas, channels = dict(out.schemas), dict(out.channels)
                     messages: dict = {}
-                    _inner(raw, schemas, channels, messages, partial=False)
+                    seen = None if orphans is None else [0]
+                    _inner(raw, schemas, channels, messages, partial=False, orphans=seen)
+                    if seen and seen[0]:  # channels declared in a skipped part: the summary's
+                        if summary is None:
+                            summary = _summary_declarations(f, size)
+                        known = {**summary[1], **channels}
+                        if len(known) > len(channels):
+                            schemas, channels = {**summary[0], **schemas}, known
+                            messages, seen = {}, [0]
+                            _inner(raw, schemas, channels, messages, partial=False, orphans=seen)
+                        assert orphans is not None
+                        orphans[0] += seen[0]
                     out.schemas, out.channels = schemas, channels  # all or nothing per chunk
                     if not keep:
                         out.counted += sum(len(t) for t, _ in messages.values())
@@ -421,7 +555,8 @@ def scan(path, *, keep: bool = True) -> Scan:
                         mine[0].extend(times)
                         mine[1].extend(datas)
                 elif opcode == 0x05:
-                    _inner(head + body, out.schemas, out.channels, out.messages, partial=False)
+                    _inner(head + body, out.schemas, out.channels, out.messages, partial=False,
+                           orphans=orphans)
                 elif opcode == 0x03:
                     schema = _parse(Schema, body)
                     out.schemas[schema.id] = schema
@@ -436,16 +571,22 @@ def scan(path, *, keep: bool = True) -> Scan:
                     out.offset = pos
                     break
                 elif opcode == 0x02:
-                    out.damage = f"corrupt: a footer at byte {pos} before the data-end record"
+                    if first is None:
+                        out.damage = f"corrupt: a footer at byte {pos} before the data-end record"
                     break
             except _Bad as exc:
-                out.damage = f"corrupt: the {name} at byte {pos}: {exc}"
-                break
+                skip(f"corrupt: the {name} at byte {pos}: {exc}", pos, 9 + length)
             pos += 9 + length
+    if first is not None:
+        out.offset = first
+    elif out.damage is not None:
+        out.skipped.append({"offset": int(out.offset), "bytes": int(size - out.offset),
+                            "damage": out.damage})
+    out.orphaned = orphans[0] if orphans else 0
     return out
 
 
-def _partial_chunk(body: bytes, out: Scan) -> None:
+def _partial_chunk(body: bytes, out: Scan, orphans=None) -> None:
     """Keep the whole records at the start of a chunk a truncation cut."""
     try:
         c_size, _, compression, _, at = _chunk_head(body)
@@ -455,7 +596,7 @@ def _partial_chunk(body: bytes, out: Scan) -> None:
         raw = inflate(compression, body[at:], c_size, partial=True)
         schemas, channels = dict(out.schemas), dict(out.channels)
         messages: dict[int, tuple[list, list]] = {}
-        n = _inner(raw, schemas, channels, messages, partial=True)
+        n = _inner(raw, schemas, channels, messages, partial=True, orphans=orphans)
     except (_Bad, ValueError):
         return
     if n:
@@ -465,5 +606,9 @@ def _partial_chunk(body: bytes, out: Scan) -> None:
             mine[0].extend(times)
             mine[1].extend(datas)
         kept = sum(len(t) for t, _ in messages.values())
-        assert out.damage is not None  # the caller has said where the truncation is
-        out.damage += f"; {kept} messages read from its intact part"
+        note = f"; {kept} messages read from its intact part"
+        if out.skipped:  # a truncation after an earlier skip: said in its own entry
+            out.skipped[-1]["damage"] += note
+        else:
+            assert out.damage is not None  # the caller has said where the truncation is
+            out.damage += note
