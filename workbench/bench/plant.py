@@ -5,6 +5,7 @@
   same model as a plain Python loop (:func:`python_rk4_reference`, the interpreted baseline);
 - ``batch_axis_steps_per_s`` — a parameter sweep of that case run as one batch;
 - ``first_call`` — what the first call costs in a fresh process, compiling and from the cache.
+- ``startup`` — a fresh-process `workbench run` of a 20 s scenario, against the interpreter start.
 """
 
 from __future__ import annotations
@@ -13,6 +14,7 @@ import os
 import subprocess
 import sys
 import tempfile
+import time
 
 import numpy as np
 
@@ -155,3 +157,34 @@ def _bench_first_call(ctx: Context) -> list[Result]:
         with_target(Result("first_call_cached_s", cached, "s", "import_numpy_numba_s",
                            imports / cached), "<=", 1.0),
     ]
+
+
+def _wall(argv: list[str], env: dict) -> float:
+    t0 = time.perf_counter()
+    subprocess.run(argv, env=env, capture_output=True, check=True, cwd=_ROOT)
+    return time.perf_counter() - t0
+
+
+_ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+
+
+@entry("startup", "a fresh-process `workbench run` of 20 s of ship_tracking (numba and design "
+       "caches warm) vs a bare interpreter start and numpy + numba's import")
+def _bench_startup(ctx: Context) -> list[Result]:
+    """The wall time a user waits for a short run, whole command included: interpreter start,
+    imports, scenario, build (designs from the cache), 20 s simulated, KPIs, printing. The
+    baselines, in the same run: ``python -c pass`` and the import of numpy and numba (what any
+    compiled-Python tool pays)."""
+    exe = os.path.join(os.path.dirname(sys.executable), "workbench")
+    run = [exe, "run", "scenarios/ship_tracking.toml", "--duration", "20", "--no-log"]
+    env = dict(os.environ)
+    repeats = 3 if ctx.quick else 5
+    _wall(run, env)  # warm: the numba cache and the design cache hold this scenario
+    bare = float(np.median([_wall([sys.executable, "-c", "pass"], env) for _ in range(repeats)]))
+    base = float(np.median([_wall([sys.executable, "-c", "import numpy, numba"], env)
+                            for _ in range(repeats)]))
+    secs = float(np.median([_wall(run, env) for _ in range(repeats)]))
+    return [Result("startup_python_s", bare, "s"),
+            Result("startup_import_numpy_numba_s", base, "s", "startup_python_s", bare / base),
+            with_target(Result("startup_run_20s_wall_s", secs, "s", "startup_import_numpy_numba_s",
+                               base / secs), "<=", 1.0)]
