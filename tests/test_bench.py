@@ -71,7 +71,7 @@ def test_every_entry_registers_in_the_report_order_from_its_area_module():
     entries = bench.entries()
     assert [(name, e.fn.__module__.rsplit(".", 1)[-1]) for name, e in entries.items()] == [
         ("siso_vs_multibody", "plant"), ("batch_axis_steps_per_s", "plant"),
-        ("first_call", "plant"), ("logging_realtime_factor", "logging"),
+        ("first_call", "plant"), ("startup", "plant"), ("logging_realtime_factor", "logging"),
         ("estimators", "estimators"), ("closed_loop_realtime_factor", "loop"),
         ("closed_loop_cost", "loop"),
         ("memory_1h_logged", "memory"), ("sweep", "sweep")]
