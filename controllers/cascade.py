@@ -109,7 +109,9 @@ class CascadeConfig(ControllerBase):
     base_gyro: str | None = None  # default: the estimator's, else the one base-mounted gyro
     feedforward: Literal["auto", "tracker", "vehicle", "reference", "none"] = "auto"
     reference_filter_hz: Positive = 20.0
-    rate_limit_deg_s: Positive | None = None  # bound on ω_ref (slewing during acquisition)
+    # bound on ω_ref (slewing during acquisition); an axis's [antenna.limits] rate_limit_deg_s
+    # bounds it too (the lesser)
+    rate_limit_deg_s: Positive | None = None
     tracking_time_s: Positive | None = None  # rate-integrator back-calculation; default K_v/K_vi
 
     @model_validator(mode="after")
@@ -135,7 +137,7 @@ class CascadeLaw:
     kvi: np.ndarray
     tracking_time: np.ndarray
     tau_max: np.ndarray
-    rate_limit: float
+    rate_limit: np.ndarray  # per axis: the bound on ω_ref [rad/s] (inf: none)
     feedforward: str  # resolved: none / vehicle / reference
     reference_filter_hz: float
     filters: tuple = ((), (), ())  # per axis: the rate loop's biquads (b0, b1, b2, a1, a2)
@@ -195,8 +197,10 @@ def cascade_gains(cfg: CascadeConfig, models):
 
 
 def cascade_law(cfg: CascadeConfig, params, dt: float, every: int, latency: int,
-                feedforward: str, transmission=None) -> CascadeLaw:
-    """The law's parameters; ``transmission``: the plant's packed table (the design sees it)."""
+                feedforward: str, transmission=None, axis_rate_limit=None) -> CascadeLaw:
+    """The law's parameters; ``transmission``: the plant's packed table (the design sees it);
+    ``axis_rate_limit``: the axes' ``rate_limit_deg_s`` of ``[antenna.limits]`` (3, ``None``
+    where unset): ω_ref's bound is the lesser of it and ``rate_limit_deg_s``."""
     T = every * dt
     g = cascade_gains(cfg, axis_models(params, T, latency * dt, transmission=transmission))
     kp, kpi, kv, kvi = (np.array([getattr(x, k) for x in g]) for k in ("kp", "kpi", "kv", "kvi"))
@@ -205,7 +209,10 @@ def cascade_law(cfg: CascadeConfig, params, dt: float, every: int, latency: int,
     else:
         with np.errstate(divide="ignore"):
             tt = np.where(kvi > 0, kv / np.where(kvi > 0, kvi, 1.0), np.inf)
-    limit = math.inf if cfg.rate_limit_deg_s is None else rad(cfg.rate_limit_deg_s)
+    limit = np.full(3, math.inf if cfg.rate_limit_deg_s is None else rad(cfg.rate_limit_deg_s))
+    for a, value in enumerate(axis_rate_limit or (None,) * 3):
+        if value is not None:
+            limit[a] = min(limit[a], rad(value))
     return CascadeLaw(T, kp, kpi, kv, kvi, tt, np.asarray(params)[:, 5].astype(float), limit,
                       feedforward, cfg.reference_filter_hz, tuple(x.filters for x in g))
 
@@ -243,7 +250,7 @@ def law_params(law: CascadeLaw, dh_array) -> dict:
             bq[5 * j:5 * j + 5] = c
         axes.append(AXIS.pack({"kp": law.kp[a], "kpit": law.kpi[a] * law.T, "kv": law.kv[a],
                                "kvit": law.kvi[a] * law.T, "awg": awg, "tmax": law.tau_max[a],
-                               "rate_limit": law.rate_limit, "bq": bq}))
+                               "rate_limit": law.rate_limit[a], "bq": bq}))
     return {"T": law.T, "phi": reference_filter(law.reference_filter_hz, law.T),
             "wf": 2.0 * math.pi * law.reference_filter_hz, "dh": dh_array,
             "axes": np.concatenate(axes)}
@@ -357,7 +364,7 @@ class CascadeReference:
                 ff[a] = rd
             e = wrap(r[a] - theta[a])
             w_free = law.kp[a] * e + self.Ip[a] + ff[a]
-            w_ref = min(max(w_free, -law.rate_limit), law.rate_limit)
+            w_ref = min(max(w_free, -law.rate_limit[a]), law.rate_limit[a])
             e_w = w_ref - rate[a]
             for (b0, b1, b2, a1, a2), z in zip(law.filters[a], self.bq[a], strict=True):
                 y = b0 * e_w + z[0]
@@ -445,8 +452,11 @@ def build_cascade(cfg: CascadeConfig, ctx) -> Model:
     every, _, latency = timing(cfg, ctx)
     angle = angle_source(cfg, ctx)
     sources, ff, _, ideal = _inputs(cfg, ctx)
+    limits = ctx.scenario.config.antenna.limits
     law = cascade_law(cfg, ctx.plant.params, ctx.dt, every, latency, ff,
-                      plant_transmission(ctx.plant))
+                      plant_transmission(ctx.plant),
+                      None if limits is None else
+                      [None if lim is None else lim.rate_limit_deg_s for lim in limits.axes()])
     if angle == "q":
         ideal = IDEAL_ANGLES if ideal is None else f"{IDEAL_ANGLES}; {ideal}"
     return Model(params=law_params(law, ctx.plant.dh_array),

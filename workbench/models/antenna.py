@@ -30,6 +30,8 @@ class Plant:
     drive: np.ndarray  # (3, N_DRIVE), workbench.models.plant.drive; zeros without [antenna.drive]
     # (3, N_TRANS), workbench.models.plant.transmission; zeros without [antenna.transmission]
     transmission: np.ndarray | None = None
+    # (3, N_LIMITS), workbench.models.plant.limits: the end stops; None without any
+    limits: np.ndarray | None = None
 
     @property
     def has_imbalance(self) -> bool:
@@ -46,6 +48,19 @@ class Plant:
         from workbench.models.plant.transmission import T_ON
 
         return self.transmission is not None and bool(np.any(self.transmission[:, T_ON] > 0))
+
+    @property
+    def has_stops(self) -> bool:
+        from workbench.models.plant.limits import L_STOP
+
+        return self.limits is not None and bool(np.any(self.limits[:, L_STOP] > 0))
+
+    @property
+    def limits_table(self) -> np.ndarray:
+        """The packed end-stop table (zeros without stops: what the loop gets)."""
+        from workbench.models.plant.limits import N_LIMITS
+
+        return self.limits if self.limits is not None else np.zeros((3, N_LIMITS))
 
     @property
     def transmission_table(self) -> np.ndarray:
@@ -99,12 +114,19 @@ def build_plant(cfg) -> Plant:
         _check_back_emf(drive, params[0], dt, cfg.rates.plant_hz)
     if transmission is not None:
         _check_transmission(transmission, params[0], dt, cfg.rates.plant_hz)
+    limits = None
+    if a.limits is not None and any(lim is not None and lim.stop_deg is not None
+                                    for lim in a.limits.axes()):
+        from workbench.models.plant.limits import pack_limits
+
+        limits = pack_limits(a.limits, params[0][:, 0])
+        _check_stops(limits, params[0], dt, cfg.rates.plant_hz)
     dh = DHParams.paper(d1=a.d1_m)
     bs = np.asarray(a.boresight, dtype=float)
     return Plant(params[0], law, dh, pack_dh(dh), bs / np.linalg.norm(bs),
                  a.base_coupling, np.radians(a.initial_deg),
                  pack_imbalance(a.body_mass_kg, a.body_com_m),
-                 np.asarray(a.mount_position_m, dtype=float), drive, transmission)
+                 np.asarray(a.mount_position_m, dtype=float), drive, transmission, limits)
 
 
 LEAST_ACCELERATION_DEG_S2 = 5.0
@@ -196,6 +218,29 @@ def _check_transmission(table, params, dt, plant_hz) -> None:
                 f"region on the {AXES[a]} transmission (its fastest eigenvalue {fastest:.4g} "
                 f"1/s, {fastest / (2 * math.pi):.4g} Hz); use plant_hz >= "
                 f"{math.ceil(fastest / 2.5):d} or a softer antenna.transmission"), stacklevel=3)
+            return
+
+
+def _check_stops(table, params, dt, plant_hz) -> None:
+    """Warn (before the run) when the plant step is outside RK4's stability region on an axis
+    in contact with its end stop (``J·q̈ + (b + c)·q̇ + k·q = 0``)."""
+    from workbench import AXES
+    from workbench.errors import StabilityWarning
+    from workbench.models.plant.limits import L_C, L_K, L_STOP
+    from workbench.models.plant.siso import P_B, P_J
+
+    for a in range(3):
+        if table[a, L_STOP] == 0.0:
+            continue
+        z = np.roots([params[a, P_J], params[a, P_B] + table[a, L_C], table[a, L_K]]) * dt
+        growth = np.abs(1 + z + z**2 / 2 + z**3 / 6 + z**4 / 24)
+        if np.max(growth) > 1.0:
+            fastest = float(np.max(np.abs(z)) / dt)
+            warnings.warn(StabilityWarning(
+                f"rates.plant_hz = {plant_hz:g}: the step {dt:g} s is outside RK4's stability "
+                f"region on the {AXES[a]} end stop (its eigenvalue {fastest:.4g} 1/s in "
+                f"contact); use plant_hz >= {math.ceil(fastest / 2.5):d} or a softer "
+                f"antenna.limits.{AXES[a]}.stop_stiffness_nm_rad"), stacklevel=3)
             return
 
 

@@ -35,6 +35,10 @@ it absorbs)::
 ``error_source = "truth"``: an ideal pointing-error sensor, for studies — the same logic on the
 true error (labelled in the log's ``ideal`` metadata).
 
+With a cable wrap (``[antenna.limits.azimuth] cable_wrap_deg``) the terminal mutes while its
+tracker unwinds (``tracker:unwind_active``, its own decision from its own reference): at the
+decision, before the pointing error grows.
+
 Slot ``monitor``: ``error_deg`` (ê), ``bound_deg``, ``transmit``; the loop signal ``transmit``.
 """
 
@@ -117,7 +121,8 @@ SPEC = Spec(params=Fields(threshold=1, delay=1, resume=1, dwell=1, sigma_deg=1, 
                           columns=("tilt", "heading")),
                     Input("health", 2, "", optional=True, columns=("gyro", "encoder")),
                     Input("los", 3, "", optional=True, columns=("east", "north", "up")),
-                    Input("rf_sigma", 2, "", optional=True, columns=("xel", "el"))),
+                    Input("rf_sigma", 2, "", optional=True, columns=("xel", "el")),
+                    Input("unwind", 1, "", optional=True, columns=("active",))),
             ints=Fields(rf_locked=1),
             outputs=(Output(columns=COLUMNS, diagnostic=True), Output("tx", signal="transmit")))
 """Parameters: the mute logic's thresholds [deg] and times [s]; ``sigma_deg`` the confidence
@@ -167,6 +172,9 @@ def mute_monitor_step(f, i, s, bus, k):
         bound = math.inf  # a sensor fault detected: the terminal does not trust its pointing
     if rl >= 0 and bus[rl] < 1.0:
         bound = math.inf  # no RF lock: searching, or the signal lost (blocked, faded)
+    uw = i[I.unwind]
+    if uw >= 0 and bus[uw] >= 1.0:
+        bound = math.inf  # the tracker unwinds the cable wrap: the terminal mutes at once
     tx = mute_step(s, S.mute, bus[B.TIME], bound, f[P.threshold], f[P.delay], f[P.resume],
                    f[P.dwell], TIME_TOL_S)
     o = i[I.out]
@@ -180,6 +188,11 @@ def _joint_accuracy(cfg: MuteConfig, ctx, angles: str | None) -> float:
     sensors = ctx.scenario.config.sensors or {}
     counts = [min(s.counts_per_rev) for s in sensors.values() if s.type == "encoder"]
     return 360.0 / min(counts) / math.sqrt(12.0) if counts else 0.0
+
+
+def _cable_wrap(config) -> bool:
+    lim = config.antenna.limits
+    return lim is not None and lim.azimuth is not None and lim.azimuth.cable_wrap_deg is not None
 
 
 @MONITORS.register("mute", MuteConfig, SPEC, mute_monitor_step,
@@ -199,7 +212,7 @@ def build_mute(cfg: MuteConfig, ctx) -> Model:
         return Model(params={**params, "known": 1.0, "sigma_deg": 0.0}, state=state, every=every,
                      sources={"angles": "q", "attitude": "vehicle_rpy",
                               "attitude_sigma": None, "health": None, "los": "line_of_sight",
-                              "rf_sigma": None}, ints={"rf_locked": -1},
+                              "rf_sigma": None, "unwind": None}, ints={"rf_locked": -1},
                      ideal='compliance.error_source = "truth": mutes on the true pointing error')
     attitude = cfg.attitude or (getattr(config.tracking, "attitude", None)
                                 if config.tracking is not None else None)
@@ -212,7 +225,10 @@ def build_mute(cfg: MuteConfig, ctx) -> Model:
     # the joint estimator's fault detection: a detected gyro or encoder fault mutes
     sources = {"angles": angles, "attitude_sigma": None,
                "health": "estimator:health" if ctx.has("estimator:health") else None,
-               "los": "tracker:los" if ctx.has("tracker:los") else None, "rf_sigma": None}
+               "los": "tracker:los" if ctx.has("tracker:los") else None, "rf_sigma": None,
+               # the tracker's cable unwind (with [antenna.limits.azimuth] cable_wrap_deg)
+               "unwind": "tracker:unwind" if _cable_wrap(config) and ctx.has("tracker:unwind")
+               else None}
     ints = {"rf_locked": -1}
     if cfg.rf is not None:  # an RF tracking estimator: its lock, line of sight and σ
         slot = ctx.layout.find(cfg.rf)
@@ -263,4 +279,4 @@ def build_mute(cfg: MuteConfig, ctx) -> Model:
                  ints=ints if known else {"rf_locked": -1},
                  state=state, every=every, sources=sources if known else
                  {"angles": None, "attitude": None, "attitude_sigma": None, "health": None,
-                  "los": None, "rf_sigma": None})
+                  "los": None, "rf_sigma": None, "unwind": None})

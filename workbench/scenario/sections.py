@@ -100,6 +100,61 @@ class Transmission(Section):
         return self
 
 
+StopStiffness = Annotated[float, Field(gt=0, le=1e7)]
+
+
+class AxisLimits(Section):
+    """The limits of one axis (:mod:`workbench.models.plant.limits`, docs/limits.md); every key
+    is optional. End stops act in the plant (a stiff spring-damper that pushes and never pulls,
+    its contacts located inside the step); the rate and acceleration limits shape the tracker's
+    reference (the commanded trajectory) and bound the cascade's rate reference."""
+
+    # the mechanical end stops [lower, upper] (load side); none: the axis turns freely
+    stop_deg: tuple[float, float] | None = None
+    stop_stiffness_nm_rad: StopStiffness = 5000.0  # the bumper's stiffness k
+    # ζ of the bumper on the axis inertia J: c = 2·ζ·√(k·J); 0: an elastic bounce
+    stop_damping_ratio: Annotated[float, Field(ge=0, le=10)] = 0.5
+    soft_margin_deg: NonNegative = 1.0  # the tracker keeps its reference this far inside the stops
+    rate_limit_deg_s: Positive | None = None  # the commanded rate's bound (real: 60–120 °/s)
+    # the commanded acceleration's bound [°/s²] (real terminals: 100–300 °/s²)
+    accel_limit_deg_s2: Positive | None = None
+
+    @model_validator(mode="after")
+    def _stops(self):
+        if self.stop_deg is not None:
+            lo, hi = self.stop_deg
+            if not hi - lo > 2.0 * self.soft_margin_deg:
+                raise ValueError(f"stop_deg: the upper stop ({hi:g}) must lie more than twice "
+                                 f"soft_margin_deg ({self.soft_margin_deg:g}) above the lower "
+                                 f"({lo:g})")
+            if hi - lo >= 720.0:
+                raise ValueError(f"stop_deg: [{lo:g}, {hi:g}] spans two turns or more (degrees?)")
+        return self
+
+
+class AzimuthLimits(AxisLimits):
+    """The azimuth's limits: those of every axis, and the cable wrap."""
+
+    # the cable wrap: azimuth may turn this far either side of cable_wrap_centre_deg [°]
+    # (> 180: every direction reachable); past it the tracker unwinds (the long way round)
+    cable_wrap_deg: Annotated[float, Field(gt=180, le=720)] | None = None
+    cable_wrap_centre_deg: Annotated[float, Field(ge=-360, le=360)] = 0.0  # the wrap's centre
+
+
+class Limits(Section):
+    """Joint limits per axis ([antenna.limits.azimuth], ``.cross_level``, ``.elevation``): end
+    stops, rate and acceleration limits, the azimuth's cable wrap (docs/limits.md). An axis
+    without its table has none."""
+
+    azimuth: AzimuthLimits | None = None
+    cross_level: AxisLimits | None = None
+    elevation: AxisLimits | None = None
+
+    def axes(self) -> tuple:
+        """The three axes' tables (``None`` where absent)."""
+        return (self.azimuth, self.cross_level, self.elevation)
+
+
 class Antenna(Section):
     """The 3-axis antenna: axis dynamics (paper eq. 2), friction law, limits and kinematics.
 
@@ -137,6 +192,9 @@ class Antenna(Section):
     # gear compliance with backlash, structural modes; absent, each axis is rigid. With it
     # inertia_kg_m2 is the load (hub and modes), the motor side comes on top.
     transmission: Transmission | None = None
+    # Limits ([antenna.limits.<axis>], workbench.models.plant.limits): end stops, rate and
+    # acceleration limits, the azimuth's cable wrap; absent, none (the paper's free axes)
+    limits: Limits | None = None
 
     @model_validator(mode="after")
     def _friction_levels(self):
@@ -159,6 +217,19 @@ class Antenna(Section):
             if self.drive is not None and not all(j > 0 for j in self.drive.motor_inertia_kg_m2):
                 raise ValueError("transmission: the motor side needs an inertia: "
                                  "drive.motor_inertia_kg_m2 must be > 0 on every axis")
+        if self.limits is not None:
+            for a, lim in enumerate(self.limits.axes()):
+                if lim is None or lim.stop_deg is None:
+                    continue
+                if self.transmission is not None:
+                    raise ValueError(f"limits.{AXES[a]}.stop_deg: end stops with "
+                                     f"[antenna.transmission] are not modelled (the stops act on "
+                                     f"the rigid axis)")
+                lo, hi = lim.stop_deg
+                if not lo <= self.initial_deg[a] <= hi and not self.start_on_target:
+                    raise ValueError(f"limits.{AXES[a]}.stop_deg: the start pose initial_deg "
+                                     f"({self.initial_deg[a]:g}) is outside the stops "
+                                     f"[{lo:g}, {hi:g}]")
         if not np.all(np.abs(self.body_com_m) <= 5.0):
             raise ValueError("body_com_m: a centre of mass more than 5 m from its joint "
                              "(metres, not millimetres?)")

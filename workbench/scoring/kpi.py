@@ -113,6 +113,12 @@ GLOSSARY: tuple[tuple[str, str, str], ...] = (
      "muted (the worst; 0 when muted already)"),
     ("tx_availability_unblocked", "1", "transmit fraction of the unblocked time after the first "
      "lock"),
+    ("unwind_count", "count", "cable unwinds: the tracker's decisions to take the azimuth the "
+     "long way round, within `cable_wrap_deg` (runs with a cable wrap)"),
+    ("unwind_time_s", "s", "total time the tracker was unwinding (from its decision until the "
+     "azimuth was on its target again)"),
+    ("unwind_muted_s", "s", "time muted from each unwind's decision until the terminal "
+     "transmitted again after it: the transmit time the unwinds cost"),
 )
 """Every KPI key a run reports: ``(pattern, unit, meaning)``. A pattern is a key, or a key with
 placeholders (:data:`PLACEHOLDERS`) where one entry stands for a family (one per axis, per
@@ -271,6 +277,27 @@ def compliance_kpis(report) -> dict:
         "cfr25222_violations": report.violations,
         "cfr25222_pass": report.passed,
     }
+
+
+def unwind_kpis(t, active, tx) -> dict:
+    """The cable wrap's KPIs from the tracker's ``unwind_active`` and the transmit state, on the
+    log time base: the number of unwinds (rising edges), their total time, and the time muted from
+    each unwind's start until the first transmitting sample after its end."""
+    t = np.asarray(t, dtype=float)
+    on = np.asarray(active, dtype=float) >= 1.0
+    tx = np.asarray(tx) > 0
+    if t.size == 0:
+        return {}
+    dt = float(np.median(np.diff(t))) if t.size > 1 else 0.0
+    starts = np.flatnonzero(on & ~np.concatenate([[False], on[:-1]]))
+    muted = 0
+    for j in starts:
+        end = j + int(np.argmin(on[j:])) if not on[j:].all() else t.size
+        back = np.flatnonzero(tx[end:])
+        stop = end + int(back[0]) if back.size else t.size
+        muted += int(np.count_nonzero(~tx[j:stop]))
+    return {"unwind_count": int(starts.size), "unwind_time_s": float(np.count_nonzero(on) * dt),
+            "unwind_muted_s": float(muted * dt)}
 
 
 def run_kpis(t, error_rad, tau=None, tau_limit=None, estimate_errors=None, *, tx=None,

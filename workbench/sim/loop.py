@@ -33,6 +33,7 @@ from workbench.models.angles import wrap
 from workbench.models.kinematics_nb import boresight_error, chain_truth
 from workbench.models.plant.drive import D_JC, drive_step
 from workbench.models.plant.imbalance import imbalance_torques
+from workbench.models.plant.limits import L_STOP, stop_step, stop_torque
 from workbench.models.plant.siso import net_torque, step_axis
 from workbench.models.plant.transmission import (
     S_CONTACT,
@@ -70,14 +71,14 @@ _I64 = nb.types.int64
 _CHUNK_SIGNATURE = _I64(_I64, _I64, nb.types.float64, _I64, _F2, _F1, nb.types.boolean, _F1, _F2,
                         _I2, _I2, _I1, _F2, _I64, _F1, _I64, _F2, _F1, _F1, _I1, _I1, _I1, _I1,
                         _F2, _I1, nb.types.boolean, _F2, _F1, nb.types.boolean, _F2, _F1,
-                        nb.types.boolean, _F2, _F2)
+                        nb.types.boolean, _F2, _F2, nb.types.boolean, _F2, _F1)
 
 
 @nb.njit(_CHUNK_SIGNATURE, cache=True)
 def run_chunk(k0, n, dt, law, pp, x, coupling, dh, exo, steps, views, every, ring, latency, bus,
               rec_every, rec, pointing, rate_limit, status, est_cols, truth_cols, angle, sums,
               rec_cols, imbalanced, bodies, mount, driven, drive, dstate, transmitted, trans,
-              tstate):
+              tstate, stopped, stops, sstate):
     """Advance ``n`` plant steps from global step ``k0``; returns the number of record rows.
 
     Plant: ``law``, ``pp`` (packed axis parameters, :mod:`workbench.models.plant.siso`), ``x =
@@ -118,6 +119,11 @@ def run_chunk(k0, n, dt, law, pp, x, coupling, dh, exo, steps, views, every, rin
     place; ``x`` is then the load hub's): the torque (the ideal source's or the drive's, which
     then reads the motor side's angle and rate) drives the motor side, the friction, the
     imbalance and the base reaction act on the hub and the modes.
+
+    End stops (``stopped``): the axes with a stop in ``stops``
+    (:mod:`workbench.models.plant.limits`) step through
+    :func:`~workbench.models.plant.limits.stop_step`, their contact states in ``sstate``
+    (updated in place); the stop torque at ``t_k`` is logged as ``stop_torque``.
     """
     nring = ring.shape[0]
     m = steps.shape[0]
@@ -148,6 +154,9 @@ def run_chunk(k0, n, dt, law, pp, x, coupling, dh, exo, steps, views, every, rin
                 bus[B.MOTOR_QD + a] = tstate[a, S_WM]
                 bus[B.SHAFT_TORQUE + a] = shaft_torque(trans, a, tstate, x)
                 bus[B.CONTACT + a] = tstate[a, S_CONTACT]
+        if stopped:
+            for a in range(3):
+                bus[B.STOP_TORQUE + a] = stop_torque(stops, a, sstate[a], x[a], x[3 + a])
         bus[B.SLANT_RANGE] = exo[i, X.RANGE]
         # The chain at the step's true angles, once for everyone: the sensors read it from the
         # loop block, the coupling and the scoring use it here.
@@ -205,8 +214,13 @@ def run_chunk(k0, n, dt, law, pp, x, coupling, dh, exo, steps, views, every, rin
             else:
                 bus[B.TAU + a] = min(max(u_raw, -tmax), tmax)
                 u = net_torque(u_raw, tmax, J, alpha) + t_imb[a]
-            x[a], x[3 + a] = step_axis(law, x[a], x[3 + a], u, J, pp[a, 1], pp[a, 2], pp[a, 3],
-                                       pp[a, 4], dt)
+            if stopped and stops[a, L_STOP] != 0.0:
+                x[a], x[3 + a], sstate[a] = stop_step(stops, a, law, x[a], x[3 + a], sstate[a], u,
+                                                      J, pp[a, 1], pp[a, 2], pp[a, 3], pp[a, 4],
+                                                      dt)
+            else:
+                x[a], x[3 + a] = step_axis(law, x[a], x[3 + a], u, J, pp[a, 1], pp[a, 2],
+                                           pp[a, 3], pp[a, 4], dt)
         if scoring:
             if rec_cols.size == 0:
                 for c in range(bus.shape[0]):

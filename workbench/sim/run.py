@@ -88,6 +88,19 @@ def _column(stage, name: str) -> int:
     raise KeyError(f"{stage.where}: no column {name!r} for its health")
 
 
+def _unwind_column(cfg, stages) -> int | None:
+    """The bus offset of the tracker's ``unwind_active`` with a cable wrap (else ``None``)."""
+    lim = cfg.antenna.limits
+    if lim is None or lim.azimuth is None or lim.azimuth.cable_wrap_deg is None:
+        return None
+    for st in stages:
+        if st.kind == "tracker":
+            for slot in st.slots:
+                if "unwind_active" in slot.columns:
+                    return slot.offset + slot.columns.index("unwind_active")
+    return None
+
+
 def _run_batch(scenarios, log_paths, *, keep: bool, overwrite: bool = False,
                chunk_seconds: float | None = None, timings: dict | None = None) -> list:
     """Run scenarios sharing one disturbance and noise realisation (:func:`simulate_many`), chunk by
@@ -215,6 +228,10 @@ class _Run:
         from workbench.models.plant.transmission import init_state
 
         self.trans_state = init_state(plant.transmission_table, self.x)
+        # the end stops' contact states between chunks
+        from workbench.models.plant.limits import init_contact
+
+        self.stop_state = init_contact(plant.limits_table, self.x[:3])
         self.bus = np.zeros(layout.size)
         self.ring = np.zeros((self.latency + 1, 3))
         self.steps = step_table([st.step for st in stages])
@@ -227,8 +244,11 @@ class _Run:
                        for st in stages for name, watched in st.model.health.items()]
         # RF tracking's KPIs: the true geometry, the receiver's reading, the tracker's lock
         self.rf = rf_scoring.recorded_columns(stages)
+        # the cable wrap's unwinds: the tracker's own decision (its unwind_active column)
+        self.unwind = _unwind_column(cfg, stages)
         narrow = [B.TIME, B.TAU, B.TAU + 1, B.TAU + 2, B.POINTING_ERROR, B.TRANSMIT] + [
-            h[1] for h in self.health] + list(self.rf.values())
+            h[1] for h in self.health] + list(self.rf.values()) + (
+            [] if self.unwind is None else [self.unwind])
         self.rec_cols = np.zeros(0, dtype=np.int64) if full else np.array(narrow, dtype=np.int64)
         self.col = {c: c for c in narrow} if full else {c: j for j, c in enumerate(narrow)}
         shape = (self.chunk // rec_every + 1, layout.size if full else self.rec_cols.size)
@@ -247,6 +267,7 @@ class _Run:
         self.txs: list[np.ndarray] = []
         self.healths: list[np.ndarray] = []
         self.rf_values: list[np.ndarray] = []
+        self.unwinds: list[np.ndarray] = []
         self.scored = scored_groups(stages)
         # estimate columns, truth columns, angle flags: all groups end to end, for the loop
         self.scored_arrays = tuple(np.array([c for g in self.scored for c in g[k]], dtype=np.int64)
@@ -285,7 +306,8 @@ class _Run:
                          self.rate_limit, status, *self.scored_arrays, self.est_sums,
                          self.rec_cols, plant.has_imbalance, plant.imbalance, plant.mount,
                          plant.has_drive, plant.drive, self.drive_state,
-                         plant.has_transmission, plant.transmission_table, self.trans_state)
+                         plant.has_transmission, plant.transmission_table, self.trans_state,
+                         plant.has_stops, plant.limits_table, self.stop_state)
         if clock is not None:
             clock.add("loop", time.perf_counter() - t_loop)
         self.t_done = (k0 + n) * dt  # simulated so far (the log follows once this part is written)
@@ -308,6 +330,8 @@ class _Run:
             self.healths.append(rows_[:, [c[h[1]] for h in self.health]].copy())
         if self.rf:
             self.rf_values.append(rows_[:, [c[col] for col in self.rf.values()]].copy())
+        if self.unwind is not None:
+            self.unwinds.append(rows_[:, c[self.unwind]].copy())
         if self.recorder is not None:
             from workbench.io.log.runlog import write_part
 
@@ -335,6 +359,11 @@ class _Run:
                             None,
                             tx=np.concatenate(self.txs), acquisition_deg=cfg.scoring.acquisition_deg,
                             hold_s=cfg.scoring.acquisition_hold_s)
+        if self.errors and self.unwind is not None:
+            from workbench.scoring.kpi import unwind_kpis
+
+            kpis.update(unwind_kpis(np.concatenate(self.times), np.concatenate(self.unwinds),
+                                    np.concatenate(self.txs)))
         if self.scored and self.est_sums[0, 3] > 0:
             kpis.update(estimate_kpis_from_sums(self.scored, self.est_sums))
         if self.errors and self.health and cfg.faults:

@@ -30,9 +30,24 @@ the middle of the count), else the stow pose (``antenna.initial_deg``) — and s
 target at most ``slew_rate_deg_s`` per axis; once it has reached it (``acquired = 1``) it follows
 the target. The azimuth reference is unwrapped (continuous through ±180°).
 
+Limits (``[antenna.limits.<axis>]``, ``docs/limits.md``): the terminal's own configuration,
+never the true state. ``rate_limit_deg_s`` bounds the reference's rate (with ``slew_rate_deg_s``:
+the lesser). With ``accel_limit_deg_s2`` the reference is a rate- and acceleration-limited
+trajectory towards the target: it lands on the target when one step at a rate within both
+limits reaches it, else it accelerates (at most the limit) towards the rate
+``v_t + sign(D)·(√(a²T² + 8a·|D|) − aT)/2`` — the target's rate ``v_t`` (the feed-forward, else
+the target's difference) plus the braking curve on which the discrete reference, decelerating by
+``a·T`` a step, stops on the target (``D`` the gap beyond the target's own step). From rest to a
+fixed target that is the trapezoid (or triangle) of the two limits. With end stops the reference
+stays ``soft_margin_deg`` inside them. With a ``cable_wrap_deg`` the azimuth goes the way round
+that stays within ``±cable_wrap_deg`` of ``cable_wrap_centre_deg`` (its reference is continuous):
+when the short way would cross the wrap it unwinds the long way, and ``unwind_active`` is 1 from
+that decision until the azimuth is on its target again (the monitor mutes meanwhile).
+
 Slot ``tracker``: ``target_<axis>`` (the IK solution now), ``rate_<axis>`` (the reference's rate),
 ``acquired`` (0/1), ``los_east, los_north, los_up`` (the line of sight it aims at: its prediction
-with the RF offset, local ENU — what the terminal's monitor judges its pointing against).
+with the RF offset, local ENU — what the terminal's monitor judges its pointing against),
+``unwind_active`` (1 while a cable unwind is under way).
 """
 
 from __future__ import annotations
@@ -67,7 +82,7 @@ from workbench.models.satellite import (
 )
 
 COLUMNS = (tuple(f"target_{a}" for a in AXES) + tuple(f"rate_{a}" for a in AXES) + ("acquired",)
-           + ("los_east", "los_north", "los_up"))
+           + ("los_east", "los_north", "los_up") + ("unwind_active",))
 
 
 class Tracking(Section):
@@ -93,9 +108,11 @@ class Tracking(Section):
 
 
 SPEC = Spec(params=Fields(sat=SAT_SIZE, site=3, keyhole=1, slew=1, dt=1, installed_rpy=3, stow=3,
-                          hold_rate=1, h=1, half=3),
+                          hold_rate=1, h=1, half=3, vmax=3, amax=3, lo=3, hi=3, wrap=1,
+                          centre=1),
             state=Fields(ref=3, init=1, acquired=1, in_keyhole=1, hold=1, rpy=3, target=6,
-                         rpy2=3, plus=3, los=3, disp=3, count=1, aim=3),
+                         rpy2=3, plus=3, los=3, disp=3, count=1, aim=3, vref=3, tprev=3,
+                         unwind=1),
             ints=Fields(geometry_every=1),
             inputs=(Input("attitude", 3, "sensors.{attitude}", optional=True,
                           columns=("roll", "pitch", "yaw")),
@@ -114,7 +131,10 @@ from the site. Input ``attitude``: absent for ``"installed"``; ``rate``: the est
 (absent for a raw sensor); ``velocity``: a GNSS velocity (ENU) to dead-reckon the position on.
 ``h``: the feed-forward's difference step. Int ``geometry_every``: tracker steps between
 recomputations of the predicted line of sight (0: once, the geometry the terminal knows is
-fixed)."""
+fixed). Limits: ``vmax`` the reference's rate bound, ``amax`` its acceleration bound (``inf``:
+none), ``lo``/``hi`` the soft limits (``∓inf``: none), ``wrap`` the cable wrap's half range (0:
+none) about ``centre`` [rad]; state ``vref`` the reference's rate, ``tprev`` the last target,
+``unwind`` the unwind latch."""
 P, S, I = SPEC.P, SPEC.S, SPEC.I
 
 
@@ -194,25 +214,90 @@ def tracker_step(f, i, s, bus, k):
         ff1 = wrap(plus[1] - target[1]) / h
         ff2 = wrap(plus[2] - target[2]) / h
     out, ref = i[I.out], i[I.ref]
-    step = f[P.slew] * f[P.dt]
+    T = f[P.dt]
     done = True
     for c in range(3):
-        delta = wrap(target[c] - s[S.ref + c])  # continuous reference, through ±180°
-        slewing = abs(delta) > step
+        r0 = s[S.ref + c]
+        delta = wrap(target[c] - r0)  # continuous reference, through ±180°
+        if c == 0 and f[P.wrap] > 0.0:  # the cable wrap: the way round that stays within it
+            if r0 + delta > f[P.centre] + f[P.wrap]:
+                delta -= 2.0 * math.pi
+                s[S.unwind] = 1.0
+            elif r0 + delta < f[P.centre] - f[P.wrap]:
+                delta += 2.0 * math.pi
+                s[S.unwind] = 1.0
+        clamped = False
+        if r0 + delta > f[P.hi + c]:  # the soft limits inside the end stops
+            delta, clamped = f[P.hi + c] - r0, True
+        elif r0 + delta < f[P.lo + c]:
+            delta, clamped = f[P.lo + c] - r0, True
+        ffc = ff0 if c == 0 else (ff1 if c == 1 else ff2)
+        vmax, amax = f[P.vmax + c], f[P.amax + c]
+        if amax < math.inf:  # a rate- and acceleration-limited reference
+            v = s[S.vref + c]
+            aT = amax * T
+            need = delta / T
+            if abs(need) <= vmax and abs(need - v) <= aT * (1.0 + 1e-12):
+                v = need  # one step within both limits lands on the target
+            else:
+                vt = 0.0
+                tp = s[S.tprev + c]  # NaN before the first target
+                if not clamped and (w >= 0 or tp == tp):  # the target's own rate
+                    vt = ffc if w >= 0 else wrap(target[c] - tp) / T
+                gap = delta - vt * T
+                brake = 0.5 * (math.sqrt(aT * aT + 8.0 * amax * abs(gap)) - aT)
+                vd = vt + (brake if gap > 0.0 else -brake)
+                vd = min(max(vd, -vmax), vmax)
+                v += min(max(vd - v, -aT), aT)
+                delta = v * T
+            s[S.vref + c] = v
+            # on target: within one step at the rate limit of it (a noisy target is smoothed)
+            slewing = abs(wrap(target[c] - r0 - delta)) > vmax * T
+            rate = v
+        else:
+            step = vmax * T
+            slewing = abs(delta) > step
+            if slewing:
+                delta = step if delta > 0 else -step
+            rate = ffc if w >= 0 and not slewing else delta / T
         if slewing:
-            delta = step if delta > 0 else -step
             done = False
-        s[S.ref + c] += delta
+        elif c == 0:
+            s[S.unwind] = 0.0  # the azimuth is on its target: an unwind is over
+        s[S.tprev + c] = target[c]
+        s[S.ref + c] = r0 + delta
         bus[ref + c] = s[S.ref + c]
         bus[out + c] = target[c]
-        if w >= 0 and not slewing:
-            bus[out + 3 + c] = ff0 if c == 0 else (ff1 if c == 1 else ff2)
-        else:
-            bus[out + 3 + c] = delta / f[P.dt]
+        bus[out + 3 + c] = rate
     if done and s[S.acquired] == 0.0:
         s[S.acquired] = 1.0
     bus[out + 6] = s[S.acquired]
     bus[out + 7], bus[out + 8], bus[out + 9] = los[0], los[1], los[2]
+    bus[out + 10] = s[S.unwind]
+
+
+def _limits(cfg: Tracking, limits) -> dict:
+    """The reference's limits from ``[antenna.limits]`` (the terminal's configuration): the rate
+    bound (the lesser of ``slew_rate_deg_s`` and ``rate_limit_deg_s``), the acceleration bound,
+    the soft limits inside the end stops and the azimuth's cable wrap [rad]."""
+    vmax = np.full(3, math.radians(cfg.slew_rate_deg_s))
+    amax = np.full(3, math.inf)
+    lo, hi = np.full(3, -math.inf), np.full(3, math.inf)
+    cable, centre = 0.0, 0.0
+    for a, lim in enumerate(limits.axes() if limits is not None else (None,) * 3):
+        if lim is None:
+            continue
+        if lim.rate_limit_deg_s is not None and lim.rate_limit_deg_s < cfg.slew_rate_deg_s:
+            vmax[a] = math.radians(lim.rate_limit_deg_s)
+        if lim.accel_limit_deg_s2 is not None:
+            amax[a] = math.radians(lim.accel_limit_deg_s2)
+        if lim.stop_deg is not None:
+            lo[a] = math.radians(lim.stop_deg[0] + lim.soft_margin_deg)
+            hi[a] = math.radians(lim.stop_deg[1] - lim.soft_margin_deg)
+        if a == 0 and lim.cable_wrap_deg is not None:
+            cable = math.radians(lim.cable_wrap_deg)
+            centre = math.radians(lim.cable_wrap_centre_deg)
+    return {"vmax": vmax, "amax": amax, "lo": lo, "hi": hi, "wrap": cable, "centre": centre}
 
 
 @TRACKERS.register("ik", Tracking, SPEC, tracker_step,
@@ -257,7 +342,8 @@ def build_tracker(cfg: Tracking, ctx) -> Model:
                                                    config.site.altitude_m),
                   keyhole=math.radians(config.antenna.keyhole_elevation_deg),
                   slew=math.radians(cfg.slew_rate_deg_s), dt=every * ctx.dt, stow=ctx.plant.q0,
-                  hold_rate=math.radians(cfg.keyhole_azimuth_rate_deg_s), h=1e-4)
+                  hold_rate=math.radians(cfg.keyhole_azimuth_rate_deg_s), h=1e-4,
+                  **_limits(cfg, config.antenna.limits))
     sources.setdefault("rate", None)
     sources["velocity"] = f"sensors.{cfg.position}" if cfg.position is not None else None
     sources["offset"] = None
@@ -273,4 +359,4 @@ def build_tracker(cfg: Tracking, ctx) -> Model:
         sources["offset"] = f"{cfg.rf}:offset"
     geometry_every = max(1, round(cfg.geometry_period_s / (every * ctx.dt))) if moving else 0
     return Model(params=params, ints={"geometry_every": geometry_every}, every=every,
-                 sources=sources)
+                 sources=sources, state={"tprev": [math.nan] * 3})
