@@ -34,7 +34,7 @@ Limits (``[antenna.limits.<axis>]``, ``docs/limits.md``): the terminal's own con
 never the true state. ``rate_limit_deg_s`` bounds the reference's rate (with ``slew_rate_deg_s``:
 the lesser). With ``accel_limit_deg_s2`` the reference is a rate- and acceleration-limited
 trajectory towards the target: it lands on the target when one step at a rate within both
-limits reaches it, else it accelerates (at most the limit) towards the rate
+limits reaches it and the target's own rate is then within one step's acceleration, else it accelerates (at most the limit) towards the rate
 ``v_t + sign(D)·(√(a²T² + 8a·|D|) − aT)/2`` — the target's rate ``v_t`` (the feed-forward, else
 the target's difference) plus the braking curve on which the discrete reference, decelerating by
 ``a·T`` a step, stops on the target (``D`` the gap beyond the target's own step). From rest to a
@@ -233,17 +233,19 @@ def tracker_step(f, i, s, bus, k):
             delta, clamped = f[P.lo + c] - r0, True
         ffc = ff0 if c == 0 else (ff1 if c == 1 else ff2)
         vmax, amax = f[P.vmax + c], f[P.amax + c]
+        goal = delta  # where the reference goes, from where it is
         if amax < math.inf:  # a rate- and acceleration-limited reference
             v = s[S.vref + c]
             aT = amax * T
+            vt = 0.0
+            tp = s[S.tprev + c]  # NaN before the first target
+            if not clamped and (w >= 0 or tp == tp):  # the target's own rate
+                vt = ffc if w >= 0 else wrap(target[c] - tp) / T
             need = delta / T
-            if abs(need) <= vmax and abs(need - v) <= aT * (1.0 + 1e-12):
-                v = need  # one step within both limits lands on the target
+            tol = aT * (1.0 + 1e-12)
+            if abs(need) <= vmax and abs(need - v) <= tol and abs(need - vt) <= tol:
+                v = need  # one step within both limits lands on the target, and can stay
             else:
-                vt = 0.0
-                tp = s[S.tprev + c]  # NaN before the first target
-                if not clamped and (w >= 0 or tp == tp):  # the target's own rate
-                    vt = ffc if w >= 0 else wrap(target[c] - tp) / T
                 gap = delta - vt * T
                 brake = 0.5 * (math.sqrt(aT * aT + 8.0 * amax * abs(gap)) - aT)
                 vd = vt + (brake if gap > 0.0 else -brake)
@@ -251,8 +253,9 @@ def tracker_step(f, i, s, bus, k):
                 v += min(max(vd - v, -aT), aT)
                 delta = v * T
             s[S.vref + c] = v
-            # on target: within one step at the rate limit of it (a noisy target is smoothed)
-            slewing = abs(wrap(target[c] - r0 - delta)) > vmax * T
+            # on target: within one step at the rate limit of it (a noisy target is smoothed);
+            # the goal unwrapped (an unwind's is a turn away from the target's wrapped angle)
+            slewing = abs(goal - delta) > vmax * T
             rate = v
         else:
             step = vmax * T
