@@ -111,7 +111,7 @@ class AxisLimits(Section):
 
     # the mechanical end stops [lower, upper] (load side); none: the axis turns freely
     stop_deg: tuple[float, float] | None = None
-    stop_stiffness_nm_rad: StopStiffness = 5000.0  # the bumper's stiffness k
+    stop_stiffness_nm_rad: StopStiffness = 5000.0  # the bumper's stiffness k [N·m/rad]
     # ζ of the bumper on the axis inertia J: c = 2·ζ·√(k·J); 0: an elastic bounce
     stop_damping_ratio: Annotated[float, Field(ge=0, le=10)] = 0.5
     soft_margin_deg: NonNegative = 1.0  # the tracker keeps its reference this far inside the stops
@@ -146,9 +146,9 @@ class Limits(Section):
     stops, rate and acceleration limits, the azimuth's cable wrap (docs/limits.md). An axis
     without its table has none."""
 
-    azimuth: AzimuthLimits | None = None
-    cross_level: AxisLimits | None = None
-    elevation: AxisLimits | None = None
+    azimuth: AzimuthLimits | None = None  # its stops, rate, acceleration and cable wrap
+    cross_level: AxisLimits | None = None  # typically stops at ±30°
+    elevation: AxisLimits | None = None  # typically stops at 5°..90°
 
     def axes(self) -> tuple:
         """The three axes' tables (``None`` where absent)."""
