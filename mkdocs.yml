@@ -49,6 +49,7 @@ nav:
       - Overview: models.md
       - The plant beyond the paper: plant.md
       - Transmission and structure: transmission.md
+      - Limits and cable wrap: limits.md
       - Moving-base validation: validation.md
       - Sensors: sensors.md
       - Estimators: estimators.md
