@@ -233,9 +233,9 @@ def _station(limits, *, slew=90.0, duration=8.0):
 def test_the_acquisition_slew_takes_the_trapezoid_time():
     """From the stow pose to a fixed target, each axis's reference arrives at the closed-form
     time of its rate and acceleration limits (azimuth: a trapezoid, 40 °/s and 100 °/s²;
-    elevation: a triangle, 60 °/s and 50 °/s²) within 3 ms (three tracker periods), its rate and acceleration never above
-    the limits; the true axes follow (within 0.2° 0.5 s later, their peak rates within 5 % of the
-    limits)."""
+    elevation: a triangle, 60 °/s and 50 °/s²) within 3 ms (three tracker periods), its rate and
+    acceleration never above the limits; the true axes follow (within 0.2° 0.5 s later, their
+    peak rates within 5 % of the limits)."""
     lim = {"azimuth": {"rate_limit_deg_s": 40.0, "accel_limit_deg_s2": 100.0},
            "elevation": {"rate_limit_deg_s": 60.0, "accel_limit_deg_s2": 50.0,
                          "stop_deg": [5.0, 90.0]}}

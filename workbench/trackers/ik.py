@@ -34,7 +34,8 @@ Limits (``[antenna.limits.<axis>]``, ``docs/limits.md``): the terminal's own con
 never the true state. ``rate_limit_deg_s`` bounds the reference's rate (with ``slew_rate_deg_s``:
 the lesser). With ``accel_limit_deg_s2`` the reference is a rate- and acceleration-limited
 trajectory towards the target: it lands on the target when one step at a rate within both
-limits reaches it and the target's own rate is then within one step's acceleration, else it accelerates (at most the limit) towards the rate
+limits reaches it and the target's own rate is then within one step's acceleration, else it
+accelerates (at most the limit) towards the rate
 ``v_t + sign(D)·(√(a²T² + 8a·|D|) − aT)/2`` — the target's rate ``v_t`` (the feed-forward, else
 the target's difference) plus the braking curve on which the discrete reference, decelerating by
 ``a·T`` a step, stops on the target (``D`` the gap beyond the target's own step). From rest to a
