@@ -23,6 +23,7 @@ from workbench.scenario.messages import ConfigError, dotted, format_error
 from workbench.scenario.sections import (
     SECTIONS,
     Antenna,
+    Disturbances,
     Input,
     Log,
     Rates,
@@ -97,6 +98,7 @@ def _scenario_model(*_versions) -> type[Section]:
         scoring=(Scoring, Scoring()),
         log=(Log, Log()),
         faults=(list[Fault], []),
+        disturbances=(Disturbances | None, None),
     )
 
 

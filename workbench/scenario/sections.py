@@ -236,6 +236,69 @@ class Antenna(Section):
         return self
 
 
+class Wind(Section):
+    """Wind load on an exposed reflector (:mod:`workbench.models.plant.disturbances`,
+    docs/disturbances.md): the wind speed ``U + u(t)`` at the reflector, ``u`` Gaussian with the
+    von Kármán longitudinal spectrum (von Kármán 1948, in the form of IEC 61400-1 Annex B and
+    ESDU 85020), and on each axis the aerodynamic moment ``½·ρ·A·D·C·(U + u)·|U + u|``,
+    ``A = π·D²/4``. The dish's angle to the wind is taken fixed (C per axis constant)."""
+
+    mean_speed_m_s: NonNegative  # U, the mean wind speed at the reflector
+    turbulence_intensity: Annotated[float, Field(ge=0, le=0.5)] = 0.15  # σ_u/U
+    length_scale_m: Positive = 50.0  # L_u, the gusts' integral length scale
+    reflector_diameter_m: Positive  # D (its frontal area A = π·D²/4)
+    # C per axis (azimuth, cross-level, elevation): the moment coefficient referred to ½·ρ·U²·A·D
+    moment_coefficient: tuple[float, float, float]
+    air_density_kg_m3: Positive = 1.225  # ρ (ISA sea level)
+
+
+Psd = Annotated[float, Field(gt=0)]
+
+
+class Vibration(Section):
+    """Random vibration of the base (:mod:`workbench.models.plant.disturbances`): a Gaussian
+    linear acceleration along ``direction`` (vehicle axes) with a PSD profile, added to the
+    vehicle's acceleration (the mass imbalance and the accelerometers feel it). The profile is a
+    preset of a standard, or breakpoints log-log interpolated (as the standards draw them);
+    realised up to the plant's Nyquist frequency."""
+
+    # "mil-std-810f-truck-vertical": MIL-STD-810F Method 514.5 Annex C, Fig. 514.5C-1 (U.S.
+    # highway truck, vertical, 1.04 g rms); "custom": frequency_hz and psd_g2_hz
+    profile: Literal["custom", "mil-std-810f-truck-vertical"] = "custom"
+    frequency_hz: list[Positive] | None = None  # the breakpoints, increasing
+    psd_g2_hz: list[Psd] | None = None  # the PSD at each breakpoint [g²/Hz]
+    direction: PerAxis = (0.0, 0.0, 1.0)  # in vehicle axes (normalised): z is up
+    scale: Positive = 1.0  # multiplies the PSD (a level in dB is 10·log10 of it)
+
+    @model_validator(mode="after")
+    def _profile(self):
+        given = self.frequency_hz is not None or self.psd_g2_hz is not None
+        if self.profile == "custom":
+            if self.frequency_hz is None or self.psd_g2_hz is None:
+                raise ValueError("frequency_hz and psd_g2_hz: a custom profile needs both")
+            if len(self.frequency_hz) != len(self.psd_g2_hz) or len(self.frequency_hz) < 2:
+                raise ValueError(f"psd_g2_hz: {len(self.psd_g2_hz)} values for "
+                                 f"{len(self.frequency_hz)} breakpoints (two or more, as many)")
+            f = self.frequency_hz
+            if any(f[j + 1] <= f[j] for j in range(len(f) - 1)):
+                raise ValueError("frequency_hz: the breakpoints must increase")
+        elif given:
+            raise ValueError(f"frequency_hz: profile {self.profile!r} is a preset; give "
+                             f"breakpoints with profile = \"custom\"")
+        if not np.linalg.norm(self.direction) > 0:
+            raise ValueError("direction must be a non-zero vector")
+        return self
+
+
+class Disturbances(Section):
+    """Disturbances from outside the terminal (docs/disturbances.md): wind on the reflector,
+    random vibration of the base. Each is optional; the mass imbalance is [antenna]'s
+    (body_mass_kg, body_com_m)."""
+
+    wind: Wind | None = None  # an aerodynamic torque per axis, added to the axes' torque
+    vibration: Vibration | None = None  # a base acceleration (the imbalance turns it into torque)
+
+
 class Site(Section):
     """Where the vehicle is (geodetic, WGS-84)."""
 

@@ -29,7 +29,8 @@ BATCH_CHUNK_SECONDS = 60.0
 """Chunk length of :func:`simulate_many` (no logs to stream: fewer, longer chunks; the record
 buffer is shared)."""
 
-_SHARED_SECTIONS = ("seed", "duration_s", "rates", "vehicle", "sensors", "site", "input")
+_SHARED_SECTIONS = ("seed", "duration_s", "rates", "vehicle", "sensors", "site", "input",
+                    "disturbances")
 """What fixes a run's disturbance and noise realisation (see :func:`simulate_many`)."""
 
 
@@ -117,6 +118,11 @@ def _run_batch(scenarios, log_paths, *, keep: bool, overwrite: bool = False,
     motion, geometry, torque, dt = _run_context(scenarios[0])
     cfg = scenarios[0].config
     steps = int(round(cfg.duration_s * cfg.rates.plant_hz))
+    disturbances = None
+    if cfg.disturbances is not None:  # wind and vibration, realised on the run's step grid
+        from workbench.models.plant.disturbances import Realised
+
+        disturbances = Realised(cfg, steps, dt, rng_for)
     runs: list[_Run] = []
     failure = None
     try:
@@ -128,6 +134,9 @@ def _run_batch(scenarios, log_paths, *, keep: bool, overwrite: bool = False,
         for k0 in range(0, steps, chunk):
             n = min(chunk, steps - k0)
             exo = exogenous.fill(motion, geometry, k0, n, dt, torque)
+            if disturbances is not None:  # the wind's torque, the base's vibration
+                exo[:, exogenous.TORQUE:exogenous.TORQUE + 3] += disturbances.torque(k0, n)
+                disturbances.add_acceleration(k0, exo, exogenous.RPY, exogenous.ACCEL)
             clock.lap("vehicle")
             for run in runs:  # the first run draws the noise (even once it has stopped)
                 run.prepare(k0, n, runs[0] if run is not runs[0] else None)
