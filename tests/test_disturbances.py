@@ -112,25 +112,49 @@ def _open_loop(disturbances, duration=25.0):
 
 
 def test_in_the_loop_the_axes_get_the_wind_and_the_base_the_vibration():
-    """25 s open loop (three 10 s chunks): the applied torque is the realised wind torque and the
-    vehicle's linear acceleration the realised vibration along the vertical, sample for sample."""
+    """25 s open loop (three 10 s chunks): the external torque on the axes is the realised wind
+    torque (beside the motor's, which stays zero: the wind is not limited by the motor's
+    saturation) and the vehicle's linear acceleration the realised vibration along the vertical,
+    sample for sample."""
     vib = {"profile": "custom", "frequency_hz": [5.0, 50.0, 200.0],
            "psd_g2_hz": [0.01, 0.01, 0.001], "direction": [0.0, 0.0, 2.0]}
     sc = _open_loop({"wind": WIND, "vibration": vib})
     res = simulate(sc, None)
     n = res.t.size
     real = D.Realised(sc.config, n, 1e-3, rng_for)
-    np.testing.assert_array_equal(res.tau, real.torque(0, n))
+    np.testing.assert_array_equal(res.signals["disturbance_torque"], real.torque(0, n))
+    assert np.all(res.tau == 0.0)
     acc = res.signals["vehicle_accel"]
     np.testing.assert_allclose(acc[:, 2], real.accel, rtol=0, atol=1e-12)
     assert np.max(np.abs(acc[:, :2])) <= 1e-12
     assert np.std(acc[:, 2]) > 1.0  # it does vibrate (0.4 g rms)
 
 
+def test_the_wind_accelerates_a_free_axis_by_its_mean_torque():
+    """No friction, no damping, no motor: the wind alone turns the axes; the rate's mean slope
+    over 25 s is the mean wind torque over J (the gusts average out), within 2 %."""
+    sc = scenario_from_dict({
+        "duration_s": 25.0, "seed": 4, "antenna": {"inertia_kg_m2": [0.9, 0.45, 0.25],
+                                                   "damping_nms": [0.0] * 3,
+                                                   "coulomb_nm": [0.0] * 3,
+                                                   "base_coupling": False,
+                                                   "max_rate_deg_s": 1e5},
+        "vehicle": {"profile": "static"}, "disturbances": {"wind": WIND}})
+    res = simulate(sc, None)
+    tau = res.signals["disturbance_torque"]
+    J = np.array([0.9, 0.45, 0.25])
+    # q̇(T) = ∫τ/J dt exactly (RK4 of a held torque); the mean over the run
+    np.testing.assert_allclose(res.qd[-1], tau[:-1].sum(axis=0) * 1e-3 / J, rtol=1e-9)
+    U, sigma = 12.0, 0.15 * 12.0
+    mean = 0.5 * 1.225 * math.pi * 0.6 ** 2 / 4 * 0.6 * np.array([0.05, 0.1, 0.2]) * (
+        U ** 2 + sigma ** 2)
+    np.testing.assert_allclose(res.qd[-1] / 25.0, mean / J, rtol=0.1)
+
+
 def test_without_disturbances_nothing_changes():
     a = simulate(_open_loop(None, duration=2.0), None)
     b = simulate(_open_loop({}, duration=2.0), None)
-    assert np.array_equal(a.q, b.q) and np.all(a.tau == 0.0)
+    assert np.array_equal(a.q, b.q) and np.all(a.signals["disturbance_torque"] == 0.0)
 
 
 @pytest.mark.parametrize(("section", "message"), [

@@ -26,7 +26,7 @@ LOOP = Fields(time=1, q=3, qd=3, tau=3, tau_cmd=3, vehicle_rpy=3, vehicle_omega=
               vehicle_alpha=3, q_ref=3, vehicle_accel=3, boresight=3, pointing_error=1,
               r_vehicle_dish=9, joint_axes=9, transmit=1, vehicle_velocity=3, line_of_sight=3,
               slant_range=1, motor_current=3, motor_q=3, motor_qd=3, shaft_torque=3,
-              contact=3, stop_torque=3)
+              contact=3, stop_torque=3, disturbance_torque=3)
 """The loop block of the bus (SI units):
 
 ``time`` [s]; ``q``, ``qd`` joint angles [rad] and rates [rad/s]; ``tau`` the torque applied over
@@ -48,7 +48,9 @@ geometry, :mod:`workbench.sim.exo`: what an RF receiver sees, what the pointing 
 (+1, −1; 0 in the backlash gap; +1 without backlash), at ``t_k``, with a transmission
 (:mod:`workbench.models.plant.transmission`; all zero without one; ``q``, ``qd`` are then the
 load hub's); ``stop_torque`` the end stops' torque on each axis at ``t_k`` [N·m] (zero off the
-stops and without ``[antenna.limits]`` stops, :mod:`workbench.models.plant.limits`)."""
+stops and without ``[antenna.limits]`` stops, :mod:`workbench.models.plant.limits`);
+``disturbance_torque`` the external torque on each axis at ``t_k`` (the wind's,
+:mod:`workbench.models.plant.disturbances`; zero without ``[disturbances.wind]``) [N·m]."""
 
 T = LOOP.at
 # The offsets as module constants, for the compiled code (numba freezes module globals).
@@ -62,7 +64,7 @@ VEH_VEL = T.vehicle_velocity
 LOS, SLANT_RANGE = T.line_of_sight, T.slant_range
 MOTOR_CURRENT = T.motor_current
 MOTOR_Q, MOTOR_QD, SHAFT_TORQUE, CONTACT = T.motor_q, T.motor_qd, T.shaft_torque, T.contact
-STOP_TORQUE = T.stop_torque
+STOP_TORQUE, DISTURBANCE_TORQUE = T.stop_torque, T.disturbance_torque
 TRUTH_SIZE = LOOP.size
 
 COMMANDS = ("q_ref", "tau_cmd", "transmit")
@@ -106,9 +108,10 @@ _UNITS = {"time": "s", "q": "rad", "qd": "rad/s", "tau": "N·m", "tau_cmd": "N·
           "q_ref": "rad", "vehicle_accel": "m/s²", "pointing_error": "rad", "vehicle_velocity": "m/s",
           "transmit": "1 on, 0 muted", "slant_range": "m", "motor_current": "A",
           "motor_q": "rad", "motor_qd": "rad/s", "shaft_torque": "N·m",
-          "contact": "+1, -1 flank, 0 gap", "stop_torque": "N·m"}
+          "contact": "+1, -1 flank, 0 gap", "stop_torque": "N·m",
+          "disturbance_torque": "N·m"}
 _AXIS_SLOTS = ("q", "qd", "tau", "tau_cmd", "q_ref", "motor_current", "motor_q", "motor_qd",
-               "shaft_torque", "contact", "stop_torque")
+               "shaft_torque", "contact", "stop_torque", "disturbance_torque")
 
 TRUTH_SLOTS = [Slot(name, LOOP.offsets[name],
                     _COLUMNS.get(name, list(AXES) if name in _AXIS_SLOTS else ["x", "y", "z"]),

@@ -34,13 +34,15 @@ from workbench.models.satellite import (
 )
 from workbench.models.vehicle import body_rates
 
-RPY, OMEGA, ALPHA, TORQUE, ACCEL, MEAN_ALPHA, VELOCITY, LOS, RANGE = (0, 3, 6, 9, 12, 15, 18, 21,
-                                                                      24)
+RPY, OMEGA, ALPHA, TORQUE, ACCEL, MEAN_ALPHA, VELOCITY, LOS, RANGE, EXT_TORQUE = (
+    0, 3, 6, 9, 12, 15, 18, 21, 24, 25)
 """Column offsets (3 each, the range 1): vehicle roll/pitch/yaw [rad], body rate [rad/s] and
 acceleration [rad/s²] (vehicle axes), open-loop torque [N·m], linear acceleration (world, without
 gravity) [m/s²], mean body acceleration over the step [rad/s²], linear velocity (world) [m/s], the
-true line of sight (unit, local ENU at the vehicle) and the slant range [m]."""
-WIDTH = 25
+true line of sight (unit, local ENU at the vehicle) and the slant range [m]; the external
+disturbance torque on the axes (the wind's, :mod:`workbench.models.plant.disturbances`; zero
+unless the runner writes it) [N·m]."""
+WIDTH = 28
 KNOT_S = 1.0
 """Period of the exact line-of-sight computations [s] (interpolated in between)."""
 
@@ -134,5 +136,6 @@ def fill(motion, geometry: Geometry, k0: int, n: int, dt: float, torque) -> np.n
     out = np.empty((n, WIDTH))
     _pack(rpy, rate, acc, accel, vel, dt, out)
     out[:, TORQUE:TORQUE + 3] = torque((k0 + np.arange(n)) * dt)
+    out[:, EXT_TORQUE:EXT_TORQUE + 3] = 0.0
     geometry.fill(k0, dt, out)
     return out

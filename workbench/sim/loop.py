@@ -71,14 +71,15 @@ _I64 = nb.types.int64
 _CHUNK_SIGNATURE = _I64(_I64, _I64, nb.types.float64, _I64, _F2, _F1, nb.types.boolean, _F1, _F2,
                         _I2, _I2, _I1, _F2, _I64, _F1, _I64, _F2, _F1, _F1, _I1, _I1, _I1, _I1,
                         _F2, _I1, nb.types.boolean, _F2, _F1, nb.types.boolean, _F2, _F1,
-                        nb.types.boolean, _F2, _F2, nb.types.boolean, _F2, _F1)
+                        nb.types.boolean, _F2, _F2, nb.types.boolean, _F2, _F1,
+                        nb.types.boolean)
 
 
 @nb.njit(_CHUNK_SIGNATURE, cache=True)
 def run_chunk(k0, n, dt, law, pp, x, coupling, dh, exo, steps, views, every, ring, latency, bus,
               rec_every, rec, pointing, rate_limit, status, est_cols, truth_cols, angle, sums,
               rec_cols, imbalanced, bodies, mount, driven, drive, dstate, transmitted, trans,
-              tstate, stopped, stops, sstate):
+              tstate, stopped, stops, sstate, disturbed):
     """Advance ``n`` plant steps from global step ``k0``; returns the number of record rows.
 
     Plant: ``law``, ``pp`` (packed axis parameters, :mod:`workbench.models.plant.siso`), ``x =
@@ -124,6 +125,10 @@ def run_chunk(k0, n, dt, law, pp, x, coupling, dh, exo, steps, views, every, rin
     (:mod:`workbench.models.plant.limits`) step through
     :func:`~workbench.models.plant.limits.stop_step`, their contact states in ``sstate``
     (updated in place); the stop torque at ``t_k`` is logged as ``stop_torque``.
+
+    Disturbances (``disturbed``): the external torque of ``exo`` (the wind's) acts on each axis
+    beside the imbalance (after the motor's saturation; on the hub with a transmission), logged
+    as ``disturbance_torque``.
     """
     nring = ring.shape[0]
     m = steps.shape[0]
@@ -183,8 +188,14 @@ def run_chunk(k0, n, dt, law, pp, x, coupling, dh, exo, steps, views, every, rin
             t_imb = imbalance_torques(dh, x[0], x[1], x[2], exo[i, X.RPY:X.RPY + 3],
                                       exo[i, X.ACCEL:X.ACCEL + 3], exo[i, X.OMEGA:X.OMEGA + 3],
                                       exo[i, X.ALPHA:X.ALPHA + 3], mount, bodies)
+        if disturbed:
+            for a in range(3):
+                bus[B.DISTURBANCE_TORQUE + a] = exo[i, X.EXT_TORQUE + a]
         for a in range(3):
             J = pp[a, 0]
+            t_ext = t_imb[a]
+            if disturbed:
+                t_ext += exo[i, X.EXT_TORQUE + a]
             alpha = 0.0
             if coupling:  # the base's angular acceleration about the joint axis
                 z = z0 if a == 0 else (z1 if a == 1 else z2)
@@ -202,7 +213,7 @@ def run_chunk(k0, n, dt, law, pp, x, coupling, dh, exo, steps, views, every, rin
                     dstate[3 + a] = w
                 bus[B.TAU + a] = tau
                 transmission_step(trans, a, tstate, x, law, pp[a, 1], pp[a, 2], pp[a, 3],
-                                  pp[a, 4], tau, alpha, t_imb[a], dt)
+                                  pp[a, 4], tau, alpha, t_ext, dt)
                 continue
             if driven:
                 w = x[3 + a]
@@ -210,10 +221,10 @@ def run_chunk(k0, n, dt, law, pp, x, coupling, dh, exo, steps, views, every, rin
                                             x[a], 1.5 * w - 0.5 * dstate[3 + a], dt)
                 dstate[3 + a] = w
                 bus[B.TAU + a] = tau
-                u = tau - drive[a, D_JC] * alpha + t_imb[a]
+                u = tau - drive[a, D_JC] * alpha + t_ext
             else:
                 bus[B.TAU + a] = min(max(u_raw, -tmax), tmax)
-                u = net_torque(u_raw, tmax, J, alpha) + t_imb[a]
+                u = net_torque(u_raw, tmax, J, alpha) + t_ext
             if stopped and stops[a, L_STOP] != 0.0:
                 x[a], x[3 + a], sstate[a] = stop_step(stops, a, law, x[a], x[3 + a], sstate[a], u,
                                                       J, pp[a, 1], pp[a, 2], pp[a, 3], pp[a, 4],

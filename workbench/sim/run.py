@@ -135,7 +135,7 @@ def _run_batch(scenarios, log_paths, *, keep: bool, overwrite: bool = False,
             n = min(chunk, steps - k0)
             exo = exogenous.fill(motion, geometry, k0, n, dt, torque)
             if disturbances is not None:  # the wind's torque, the base's vibration
-                exo[:, exogenous.TORQUE:exogenous.TORQUE + 3] += disturbances.torque(k0, n)
+                exo[:, exogenous.EXT_TORQUE:exogenous.EXT_TORQUE + 3] = disturbances.torque(k0, n)
                 disturbances.add_acceleration(k0, exo, exogenous.RPY, exogenous.ACCEL)
             clock.lap("vehicle")
             for run in runs:  # the first run draws the noise (even once it has stopped)
@@ -241,6 +241,9 @@ class _Run:
         from workbench.models.plant.limits import init_contact
 
         self.stop_state = init_contact(plant.limits_table, self.x[:3])
+        # the wind's torque on the axes (exo's external torque columns)
+        dist = cfg.disturbances
+        self.disturbed = dist is not None and dist.wind is not None
         self.bus = np.zeros(layout.size)
         self.ring = np.zeros((self.latency + 1, 3))
         self.steps = step_table([st.step for st in stages])
@@ -316,7 +319,8 @@ class _Run:
                          self.rec_cols, plant.has_imbalance, plant.imbalance, plant.mount,
                          plant.has_drive, plant.drive, self.drive_state,
                          plant.has_transmission, plant.transmission_table, self.trans_state,
-                         plant.has_stops, plant.limits_table, self.stop_state)
+                         plant.has_stops, plant.limits_table, self.stop_state,
+                         self.disturbed)
         if clock is not None:
             clock.add("loop", time.perf_counter() - t_loop)
         self.t_done = (k0 + n) * dt  # simulated so far (the log follows once this part is written)
