@@ -50,6 +50,7 @@ nav:
       - The plant beyond the paper: plant.md
       - Transmission and structure: transmission.md
       - Limits and cable wrap: limits.md
+      - Disturbances: disturbances.md
       - Moving-base validation: validation.md
       - Sensors: sensors.md
       - Estimators: estimators.md

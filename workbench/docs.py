@@ -293,7 +293,8 @@ def scenario_page() -> str:
     out.append("\n".join(rows) + "\n")
     fixed = [("rates", "`[rates]`"), ("antenna", "`[antenna]`"), ("site", "`[site]`"),
              ("satellite", "`[satellite]`"), ("input", "`[input]`"), ("scoring", "`[scoring]`"),
-             ("requirements", "`[requirements]`"), ("log", "`[log]`")]
+             ("requirements", "`[requirements]`"), ("log", "`[log]`"),
+             ("disturbances", "`[disturbances]`")]
     for key, title in fixed:
         sub = _models_in(fields[key].annotation)[0]
         out.append(_section(title, sub, f"{key}.", 2))
