@@ -151,6 +151,11 @@ def test_end_stop_impacts_follow_the_event_located_solve_ivp(coulomb, static):
         on = st != 0.0
         assert np.mean(on == (contact != 0)) > 0.998, name
         assert np.all(st[contact > 0] <= 0.0) and np.all(st[contact < 0] >= 0.0)
+        # the KPIs count the reference's contacts (its samples where a contact begins)
+        began = (contact != 0) & ~np.concatenate([[False], contact[:-1] != 0])
+        assert res.kpis[f"end_stop_hits_{name}"] == np.count_nonzero(began), name
+        assert res.kpis[f"end_stop_time_{name}_s"] == pytest.approx(
+            np.count_nonzero(contact != 0) * DT, abs=3 * DT)
         # stuck samples are exactly at rest (the elevation sticks between its stops)
         rest = ref[:, 1] == 0.0
         assert np.all(res.qd[rest, a] == 0.0), name

@@ -113,6 +113,10 @@ GLOSSARY: tuple[tuple[str, str, str], ...] = (
      "muted (the worst; 0 when muted already)"),
     ("tx_availability_unblocked", "1", "transmit fraction of the unblocked time after the first "
      "lock"),
+    ("end_stop_hits_<axis>", "count", "contacts of the axis with its end stops (runs with "
+     "`stop_deg`): the samples where the stop torque turns non-zero"),
+    ("end_stop_time_<axis>_s", "s", "total time the axis was in contact with an end stop"),
+    ("end_stop_torque_peak_<axis>_nm", "N·m", "largest absolute end-stop torque on the axis"),
     ("unwind_count", "count", "cable unwinds: the tracker's decisions to take the azimuth the "
      "long way round, within `cable_wrap_deg` (runs with a cable wrap)"),
     ("unwind_time_s", "s", "total time the tracker was unwinding (from its decision until the "
@@ -277,6 +281,24 @@ def compliance_kpis(report) -> dict:
         "cfr25222_violations": report.violations,
         "cfr25222_pass": report.passed,
     }
+
+
+def end_stop_kpis(t, stop_torque, axes) -> dict:
+    """The end stops' KPIs of the axes ``axes`` (3 bools) from the logged stop torque (n, 3):
+    contacts (rising edges of a non-zero torque), time in contact, peak torque."""
+    t = np.asarray(t, dtype=float)
+    st = np.asarray(stop_torque, dtype=float)
+    dt = float(np.median(np.diff(t))) if t.size > 1 else 0.0
+    out = {}
+    for a, axis in enumerate(AXES):
+        if not axes[a] or t.size == 0:
+            continue
+        on = st[:, a] != 0.0
+        out[f"end_stop_hits_{axis}"] = int(np.count_nonzero(on & ~np.concatenate([[False],
+                                                                                 on[:-1]])))
+        out[f"end_stop_time_{axis}_s"] = float(np.count_nonzero(on) * dt)
+        out[f"end_stop_torque_peak_{axis}_nm"] = float(np.max(np.abs(st[:, a])))
+    return out
 
 
 def unwind_kpis(t, active, tx) -> dict:

@@ -258,9 +258,10 @@ class _Run:
         self.rf = rf_scoring.recorded_columns(stages)
         # the cable wrap's unwinds: the tracker's own decision (its unwind_active column)
         self.unwind = _unwind_column(cfg, stages)
+        stops = [B.STOP_TORQUE + a for a in range(3)] if plant.has_stops else []
         narrow = [B.TIME, B.TAU, B.TAU + 1, B.TAU + 2, B.POINTING_ERROR, B.TRANSMIT] + [
             h[1] for h in self.health] + list(self.rf.values()) + (
-            [] if self.unwind is None else [self.unwind])
+            [] if self.unwind is None else [self.unwind]) + stops
         self.rec_cols = np.zeros(0, dtype=np.int64) if full else np.array(narrow, dtype=np.int64)
         self.col = {c: c for c in narrow} if full else {c: j for j, c in enumerate(narrow)}
         shape = (self.chunk // rec_every + 1, layout.size if full else self.rec_cols.size)
@@ -280,6 +281,7 @@ class _Run:
         self.healths: list[np.ndarray] = []
         self.rf_values: list[np.ndarray] = []
         self.unwinds: list[np.ndarray] = []
+        self.stop_torques: list[np.ndarray] = []
         self.scored = scored_groups(stages)
         # estimate columns, truth columns, angle flags: all groups end to end, for the loop
         self.scored_arrays = tuple(np.array([c for g in self.scored for c in g[k]], dtype=np.int64)
@@ -345,6 +347,8 @@ class _Run:
             self.rf_values.append(rows_[:, [c[col] for col in self.rf.values()]].copy())
         if self.unwind is not None:
             self.unwinds.append(rows_[:, c[self.unwind]].copy())
+        if plant.has_stops:
+            self.stop_torques.append(rows_[:, c[B.STOP_TORQUE]:c[B.STOP_TORQUE] + 3].copy())
         if self.recorder is not None:
             from workbench.io.log.runlog import write_part
 
@@ -372,6 +376,13 @@ class _Run:
                             None,
                             tx=np.concatenate(self.txs), acquisition_deg=cfg.scoring.acquisition_deg,
                             hold_s=cfg.scoring.acquisition_hold_s)
+        if self.errors and self.plant.has_stops:
+            from workbench.models.plant.limits import L_STOP
+            from workbench.scoring.kpi import end_stop_kpis
+
+            kpis.update(end_stop_kpis(np.concatenate(self.times),
+                                      np.concatenate(self.stop_torques),
+                                      self.plant.limits_table[:, L_STOP] > 0))
         if self.errors and self.unwind is not None:
             from workbench.scoring.kpi import unwind_kpis
 
