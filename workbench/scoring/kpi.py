@@ -289,7 +289,7 @@ def end_stop_kpis(t, stop_torque, axes) -> dict:
     t = np.asarray(t, dtype=float)
     st = np.asarray(stop_torque, dtype=float)
     dt = float(np.median(np.diff(t))) if t.size > 1 else 0.0
-    out = {}
+    out: dict[str, float] = {}
     for a, axis in enumerate(AXES):
         if not axes[a] or t.size == 0:
             continue
