@@ -49,6 +49,8 @@ nav:
       - Overview: models.md
       - The plant beyond the paper: plant.md
       - Transmission and structure: transmission.md
+      - Limits and cable wrap: limits.md
+      - Disturbances: disturbances.md
       - Moving-base validation: validation.md
       - Sensors: sensors.md
       - Estimators: estimators.md

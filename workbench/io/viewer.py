@@ -257,12 +257,12 @@ def _send_signals(rec, rr, log, root: str, tag: str, sent: Sent) -> None:
 
 
 def _lane_rank(field: str) -> int:
-    """The order of the decisions panel, top down: transmit, acquisition, lock, aiding, health,
-    validity, the rest."""
+    """The order of the decisions panel, top down: transmit, acquisition, a cable unwind, lock,
+    aiding, health, validity, the rest."""
     return next((i for i, key in enumerate(_LANE_ORDER) if key in field), len(_LANE_ORDER))
 
 
-_LANE_ORDER = ("transmit", "acquired", "locked", "aided", "health", "valid")
+_LANE_ORDER = ("transmit", "acquired", "unwind", "locked", "aided", "health", "valid")
 
 
 def _send_lanes(rec, rr, sent: Sent) -> None:

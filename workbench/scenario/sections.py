@@ -100,6 +100,61 @@ class Transmission(Section):
         return self
 
 
+StopStiffness = Annotated[float, Field(gt=0, le=1e7)]
+
+
+class AxisLimits(Section):
+    """The limits of one axis (:mod:`workbench.models.plant.limits`, docs/limits.md); every key
+    is optional. End stops act in the plant (a stiff spring-damper that pushes and never pulls,
+    its contacts located inside the step); the rate and acceleration limits shape the tracker's
+    reference (the commanded trajectory) and bound the cascade's rate reference."""
+
+    # the mechanical end stops [lower, upper] (load side); none: the axis turns freely
+    stop_deg: tuple[float, float] | None = None
+    stop_stiffness_nm_rad: StopStiffness = 5000.0  # the bumper's stiffness k [N·m/rad]
+    # ζ of the bumper on the axis inertia J: c = 2·ζ·√(k·J); 0: an elastic bounce
+    stop_damping_ratio: Annotated[float, Field(ge=0, le=10)] = 0.5
+    soft_margin_deg: NonNegative = 1.0  # the tracker keeps its reference this far inside the stops
+    rate_limit_deg_s: Positive | None = None  # the commanded rate's bound (real: 60–120 °/s)
+    # the commanded acceleration's bound [°/s²] (real terminals: 100–300 °/s²)
+    accel_limit_deg_s2: Positive | None = None
+
+    @model_validator(mode="after")
+    def _stops(self):
+        if self.stop_deg is not None:
+            lo, hi = self.stop_deg
+            if not hi - lo > 2.0 * self.soft_margin_deg:
+                raise ValueError(f"stop_deg: the upper stop ({hi:g}) must lie more than twice "
+                                 f"soft_margin_deg ({self.soft_margin_deg:g}) above the lower "
+                                 f"({lo:g})")
+            if hi - lo >= 720.0:
+                raise ValueError(f"stop_deg: [{lo:g}, {hi:g}] spans two turns or more (degrees?)")
+        return self
+
+
+class AzimuthLimits(AxisLimits):
+    """The azimuth's limits: those of every axis, and the cable wrap."""
+
+    # the cable wrap: azimuth may turn this far either side of cable_wrap_centre_deg [°]
+    # (> 180: every direction reachable); past it the tracker unwinds (the long way round)
+    cable_wrap_deg: Annotated[float, Field(gt=180, le=720)] | None = None
+    cable_wrap_centre_deg: Annotated[float, Field(ge=-360, le=360)] = 0.0  # the wrap's centre
+
+
+class Limits(Section):
+    """Joint limits per axis ([antenna.limits.azimuth], ``.cross_level``, ``.elevation``): end
+    stops, rate and acceleration limits, the azimuth's cable wrap (docs/limits.md). An axis
+    without its table has none."""
+
+    azimuth: AzimuthLimits | None = None  # its stops, rate, acceleration and cable wrap
+    cross_level: AxisLimits | None = None  # typically stops at ±30°
+    elevation: AxisLimits | None = None  # typically stops at 5°..90°
+
+    def axes(self) -> tuple:
+        """The three axes' tables (``None`` where absent)."""
+        return (self.azimuth, self.cross_level, self.elevation)
+
+
 class Antenna(Section):
     """The 3-axis antenna: axis dynamics (paper eq. 2), friction law, limits and kinematics.
 
@@ -137,6 +192,9 @@ class Antenna(Section):
     # gear compliance with backlash, structural modes; absent, each axis is rigid. With it
     # inertia_kg_m2 is the load (hub and modes), the motor side comes on top.
     transmission: Transmission | None = None
+    # Limits ([antenna.limits.<axis>], workbench.models.plant.limits): end stops, rate and
+    # acceleration limits, the azimuth's cable wrap; absent, none (the paper's free axes)
+    limits: Limits | None = None
 
     @model_validator(mode="after")
     def _friction_levels(self):
@@ -169,10 +227,86 @@ class Antenna(Section):
             if self.drive is not None and not all(j > 0 for j in self.drive.motor_inertia_kg_m2):
                 raise ValueError("transmission: the motor side needs an inertia: "
                                  "drive.motor_inertia_kg_m2 must be > 0 on every axis")
+        if self.limits is not None:
+            for a, lim in enumerate(self.limits.axes()):
+                if lim is None or lim.stop_deg is None:
+                    continue
+                if self.transmission is not None:
+                    raise ValueError(f"limits.{AXES[a]}.stop_deg: end stops with "
+                                     f"[antenna.transmission] are not modelled (the stops act on "
+                                     f"the rigid axis)")
+                lo, hi = lim.stop_deg
+                if not lo <= self.initial_deg[a] <= hi and not self.start_on_target:
+                    raise ValueError(f"limits.{AXES[a]}.stop_deg: the start pose initial_deg "
+                                     f"({self.initial_deg[a]:g}) is outside the stops "
+                                     f"[{lo:g}, {hi:g}]")
         if not np.all(np.abs(self.body_com_m) <= 5.0):
             raise ValueError("body_com_m: a centre of mass more than 5 m from its joint "
                              "(metres, not millimetres?)")
         return self
+
+
+class Wind(Section):
+    """Wind load on an exposed reflector (:mod:`workbench.models.plant.disturbances`,
+    docs/disturbances.md): the wind speed ``U + u(t)`` at the reflector, ``u`` Gaussian with the
+    von Kármán longitudinal spectrum (von Kármán 1948, in the form of IEC 61400-1 Annex B and
+    ESDU 85020), and on each axis the aerodynamic moment ``½·ρ·A·D·C·(U + u)·|U + u|``,
+    ``A = π·D²/4``. The dish's angle to the wind is taken fixed (C per axis constant)."""
+
+    mean_speed_m_s: NonNegative  # U, the mean wind speed at the reflector
+    turbulence_intensity: Annotated[float, Field(ge=0, le=0.5)] = 0.15  # σ_u/U
+    length_scale_m: Positive = 50.0  # L_u, the gusts' integral length scale
+    reflector_diameter_m: Positive  # D (its frontal area A = π·D²/4)
+    # C per axis (azimuth, cross-level, elevation): the moment coefficient referred to ½·ρ·U²·A·D
+    moment_coefficient: tuple[float, float, float]
+    air_density_kg_m3: Positive = 1.225  # ρ (ISA sea level)
+
+
+Psd = Annotated[float, Field(gt=0)]
+
+
+class Vibration(Section):
+    """Random vibration of the base (:mod:`workbench.models.plant.disturbances`): a Gaussian
+    linear acceleration along ``direction`` (vehicle axes) with a PSD profile, added to the
+    vehicle's acceleration (the mass imbalance and the accelerometers feel it). The profile is a
+    preset of a standard, or breakpoints log-log interpolated (as the standards draw them);
+    realised up to the plant's Nyquist frequency."""
+
+    # "mil-std-810f-truck-vertical": MIL-STD-810F Method 514.5 Annex C, Fig. 514.5C-1 (U.S.
+    # highway truck, vertical, 1.04 g rms); "custom": frequency_hz and psd_g2_hz
+    profile: Literal["custom", "mil-std-810f-truck-vertical"] = "custom"
+    frequency_hz: list[Positive] | None = None  # the breakpoints, increasing
+    psd_g2_hz: list[Psd] | None = None  # the PSD at each breakpoint [g²/Hz]
+    direction: PerAxis = (0.0, 0.0, 1.0)  # in vehicle axes (normalised): z is up
+    scale: Positive = 1.0  # multiplies the PSD (a level in dB is 10·log10 of it)
+
+    @model_validator(mode="after")
+    def _profile(self):
+        given = self.frequency_hz is not None or self.psd_g2_hz is not None
+        if self.profile == "custom":
+            if self.frequency_hz is None or self.psd_g2_hz is None:
+                raise ValueError("frequency_hz and psd_g2_hz: a custom profile needs both")
+            if len(self.frequency_hz) != len(self.psd_g2_hz) or len(self.frequency_hz) < 2:
+                raise ValueError(f"psd_g2_hz: {len(self.psd_g2_hz)} values for "
+                                 f"{len(self.frequency_hz)} breakpoints (two or more, as many)")
+            f = self.frequency_hz
+            if any(f[j + 1] <= f[j] for j in range(len(f) - 1)):
+                raise ValueError("frequency_hz: the breakpoints must increase")
+        elif given:
+            raise ValueError(f"frequency_hz: profile {self.profile!r} is a preset; give "
+                             f"breakpoints with profile = \"custom\"")
+        if not np.linalg.norm(self.direction) > 0:
+            raise ValueError("direction must be a non-zero vector")
+        return self
+
+
+class Disturbances(Section):
+    """Disturbances from outside the terminal (docs/disturbances.md): wind on the reflector,
+    random vibration of the base. Each is optional; the mass imbalance is [antenna]'s
+    (body_mass_kg, body_com_m)."""
+
+    wind: Wind | None = None  # an aerodynamic torque per axis, added to the axes' torque
+    vibration: Vibration | None = None  # a base acceleration (the imbalance turns it into torque)
 
 
 class Site(Section):

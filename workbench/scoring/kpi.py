@@ -113,6 +113,16 @@ GLOSSARY: tuple[tuple[str, str, str], ...] = (
      "muted (the worst; 0 when muted already)"),
     ("tx_availability_unblocked", "1", "transmit fraction of the unblocked time after the first "
      "lock"),
+    ("end_stop_hits_<axis>", "count", "contacts of the axis with its end stops (runs with "
+     "`stop_deg`): the samples where the stop torque turns non-zero"),
+    ("end_stop_time_<axis>_s", "s", "total time the axis was in contact with an end stop"),
+    ("end_stop_torque_peak_<axis>_nm", "N·m", "largest absolute end-stop torque on the axis"),
+    ("unwind_count", "count", "cable unwinds: the tracker's decisions to take the azimuth the "
+     "long way round, within `cable_wrap_deg` (runs with a cable wrap)"),
+    ("unwind_time_s", "s", "total time the tracker was unwinding (from its decision until the "
+     "azimuth was on its target again)"),
+    ("unwind_muted_s", "s", "time muted from each unwind's decision until the terminal "
+     "transmitted again after it: the transmit time the unwinds cost"),
 )
 """Every KPI key a run reports: ``(pattern, unit, meaning)``. A pattern is a key, or a key with
 placeholders (:data:`PLACEHOLDERS`) where one entry stands for a family (one per axis, per
@@ -271,6 +281,45 @@ def compliance_kpis(report) -> dict:
         "cfr25222_violations": report.violations,
         "cfr25222_pass": report.passed,
     }
+
+
+def end_stop_kpis(t, stop_torque, axes) -> dict:
+    """The end stops' KPIs of the axes ``axes`` (3 bools) from the logged stop torque (n, 3):
+    contacts (rising edges of a non-zero torque), time in contact, peak torque."""
+    t = np.asarray(t, dtype=float)
+    st = np.asarray(stop_torque, dtype=float)
+    dt = float(np.median(np.diff(t))) if t.size > 1 else 0.0
+    out: dict[str, float] = {}
+    for a, axis in enumerate(AXES):
+        if not axes[a] or t.size == 0:
+            continue
+        on = st[:, a] != 0.0
+        out[f"end_stop_hits_{axis}"] = int(np.count_nonzero(on & ~np.concatenate([[False],
+                                                                                 on[:-1]])))
+        out[f"end_stop_time_{axis}_s"] = float(np.count_nonzero(on) * dt)
+        out[f"end_stop_torque_peak_{axis}_nm"] = float(np.max(np.abs(st[:, a])))
+    return out
+
+
+def unwind_kpis(t, active, tx) -> dict:
+    """The cable wrap's KPIs from the tracker's ``unwind_active`` and the transmit state, on the
+    log time base: the number of unwinds (rising edges), their total time, and the time muted from
+    each unwind's start until the first transmitting sample after its end."""
+    t = np.asarray(t, dtype=float)
+    on = np.asarray(active, dtype=float) >= 1.0
+    tx = np.asarray(tx) > 0
+    if t.size == 0:
+        return {}
+    dt = float(np.median(np.diff(t))) if t.size > 1 else 0.0
+    starts = np.flatnonzero(on & ~np.concatenate([[False], on[:-1]]))
+    muted = 0
+    for j in starts:
+        end = j + int(np.argmin(on[j:])) if not on[j:].all() else t.size
+        back = np.flatnonzero(tx[end:])
+        stop = end + int(back[0]) if back.size else t.size
+        muted += int(np.count_nonzero(~tx[j:stop]))
+    return {"unwind_count": int(starts.size), "unwind_time_s": float(np.count_nonzero(on) * dt),
+            "unwind_muted_s": float(muted * dt)}
 
 
 def run_kpis(t, error_rad, tau=None, tau_limit=None, estimate_errors=None, *, tx=None,

@@ -29,7 +29,8 @@ BATCH_CHUNK_SECONDS = 60.0
 """Chunk length of :func:`simulate_many` (no logs to stream: fewer, longer chunks; the record
 buffer is shared)."""
 
-_SHARED_SECTIONS = ("seed", "duration_s", "rates", "vehicle", "sensors", "site", "input")
+_SHARED_SECTIONS = ("seed", "duration_s", "rates", "vehicle", "sensors", "site", "input",
+                    "disturbances")
 """What fixes a run's disturbance and noise realisation (see :func:`simulate_many`)."""
 
 
@@ -88,6 +89,19 @@ def _column(stage, name: str) -> int:
     raise KeyError(f"{stage.where}: no column {name!r} for its health")
 
 
+def _unwind_column(cfg, stages) -> int | None:
+    """The bus offset of the tracker's ``unwind_active`` with a cable wrap (else ``None``)."""
+    lim = cfg.antenna.limits
+    if lim is None or lim.azimuth is None or lim.azimuth.cable_wrap_deg is None:
+        return None
+    for st in stages:
+        if st.kind == "tracker":
+            for slot in st.slots:
+                if "unwind_active" in slot.columns:
+                    return slot.offset + slot.columns.index("unwind_active")
+    return None
+
+
 def _run_batch(scenarios, log_paths, *, keep: bool, overwrite: bool = False,
                chunk_seconds: float | None = None, timings: dict | None = None) -> list:
     """Run scenarios sharing one disturbance and noise realisation (:func:`simulate_many`), chunk by
@@ -104,6 +118,11 @@ def _run_batch(scenarios, log_paths, *, keep: bool, overwrite: bool = False,
     motion, geometry, torque, dt = _run_context(scenarios[0])
     cfg = scenarios[0].config
     steps = int(round(cfg.duration_s * cfg.rates.plant_hz))
+    disturbances = None
+    if cfg.disturbances is not None:  # wind and vibration, realised on the run's step grid
+        from workbench.models.plant.disturbances import Realised
+
+        disturbances = Realised(cfg, steps, dt, rng_for)
     runs: list[_Run] = []
     failure = None
     try:
@@ -115,6 +134,9 @@ def _run_batch(scenarios, log_paths, *, keep: bool, overwrite: bool = False,
         for k0 in range(0, steps, chunk):
             n = min(chunk, steps - k0)
             exo = exogenous.fill(motion, geometry, k0, n, dt, torque)
+            if disturbances is not None:  # the wind's torque, the base's vibration
+                exo[:, exogenous.EXT_TORQUE:exogenous.EXT_TORQUE + 3] = disturbances.torque(k0, n)
+                disturbances.add_acceleration(k0, exo, exogenous.RPY, exogenous.ACCEL)
             clock.lap("vehicle")
             for run in runs:  # the first run draws the noise (even once it has stopped)
                 run.prepare(k0, n, runs[0] if run is not runs[0] else None)
@@ -215,6 +237,13 @@ class _Run:
         from workbench.models.plant.transmission import init_state
 
         self.trans_state = init_state(plant.transmission_table, self.x)
+        # the end stops' contact states between chunks
+        from workbench.models.plant.limits import init_contact
+
+        self.stop_state = init_contact(plant.limits_table, self.x[:3])
+        # the wind's torque on the axes (exo's external torque columns)
+        dist = cfg.disturbances
+        self.disturbed = dist is not None and dist.wind is not None
         self.bus = np.zeros(layout.size)
         self.ring = np.zeros((self.latency + 1, 3))
         self.steps = step_table([st.step for st in stages])
@@ -227,8 +256,12 @@ class _Run:
                        for st in stages for name, watched in st.model.health.items()]
         # RF tracking's KPIs: the true geometry, the receiver's reading, the tracker's lock
         self.rf = rf_scoring.recorded_columns(stages)
+        # the cable wrap's unwinds: the tracker's own decision (its unwind_active column)
+        self.unwind = _unwind_column(cfg, stages)
+        stops = [B.STOP_TORQUE + a for a in range(3)] if plant.has_stops else []
         narrow = [B.TIME, B.TAU, B.TAU + 1, B.TAU + 2, B.POINTING_ERROR, B.TRANSMIT] + [
-            h[1] for h in self.health] + list(self.rf.values())
+            h[1] for h in self.health] + list(self.rf.values()) + (
+            [] if self.unwind is None else [self.unwind]) + stops
         self.rec_cols = np.zeros(0, dtype=np.int64) if full else np.array(narrow, dtype=np.int64)
         self.col = {c: c for c in narrow} if full else {c: j for j, c in enumerate(narrow)}
         shape = (self.chunk // rec_every + 1, layout.size if full else self.rec_cols.size)
@@ -247,6 +280,8 @@ class _Run:
         self.txs: list[np.ndarray] = []
         self.healths: list[np.ndarray] = []
         self.rf_values: list[np.ndarray] = []
+        self.unwinds: list[np.ndarray] = []
+        self.stop_torques: list[np.ndarray] = []
         self.scored = scored_groups(stages)
         # estimate columns, truth columns, angle flags: all groups end to end, for the loop
         self.scored_arrays = tuple(np.array([c for g in self.scored for c in g[k]], dtype=np.int64)
@@ -285,7 +320,9 @@ class _Run:
                          self.rate_limit, status, *self.scored_arrays, self.est_sums,
                          self.rec_cols, plant.has_imbalance, plant.imbalance, plant.mount,
                          plant.has_drive, plant.drive, self.drive_state,
-                         plant.has_transmission, plant.transmission_table, self.trans_state)
+                         plant.has_transmission, plant.transmission_table, self.trans_state,
+                         plant.has_stops, plant.limits_table, self.stop_state,
+                         self.disturbed)
         if clock is not None:
             clock.add("loop", time.perf_counter() - t_loop)
         self.t_done = (k0 + n) * dt  # simulated so far (the log follows once this part is written)
@@ -308,6 +345,10 @@ class _Run:
             self.healths.append(rows_[:, [c[h[1]] for h in self.health]].copy())
         if self.rf:
             self.rf_values.append(rows_[:, [c[col] for col in self.rf.values()]].copy())
+        if self.unwind is not None:
+            self.unwinds.append(rows_[:, c[self.unwind]].copy())
+        if plant.has_stops:
+            self.stop_torques.append(rows_[:, c[B.STOP_TORQUE]:c[B.STOP_TORQUE] + 3].copy())
         if self.recorder is not None:
             from workbench.io.log.runlog import write_part
 
@@ -335,6 +376,18 @@ class _Run:
                             None,
                             tx=np.concatenate(self.txs), acquisition_deg=cfg.scoring.acquisition_deg,
                             hold_s=cfg.scoring.acquisition_hold_s)
+        if self.errors and self.plant.has_stops:
+            from workbench.models.plant.limits import L_STOP
+            from workbench.scoring.kpi import end_stop_kpis
+
+            kpis.update(end_stop_kpis(np.concatenate(self.times),
+                                      np.concatenate(self.stop_torques),
+                                      self.plant.limits_table[:, L_STOP] > 0))
+        if self.errors and self.unwind is not None:
+            from workbench.scoring.kpi import unwind_kpis
+
+            kpis.update(unwind_kpis(np.concatenate(self.times), np.concatenate(self.unwinds),
+                                    np.concatenate(self.txs)))
         if self.scored and self.est_sums[0, 3] > 0:
             kpis.update(estimate_kpis_from_sums(self.scored, self.est_sums))
         if self.errors and self.health and cfg.faults:
