@@ -55,10 +55,14 @@ def design_kalman(dt: float, angle_noise: float, rate_noise: float, accel_psd: f
     """
     F = np.array([[1.0, dt, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]])
     Q = np.zeros((3, 3))
-    # The exact discretisation of a white angular acceleration of PSD q on (angle, rate) (Van
-    # Loan): q·[[T³/3, T²/2], [T²/2, T]], filterpy's Q_continuous_white_noise (the tests compare;
-    # importing filterpy here would cost half a second of scipy.stats at every start-up).
-    Q[:2, :2] = accel_psd * np.array([[dt**3 / 3.0, dt**2 / 2.0], [dt**2 / 2.0, dt]])
+    # The discrete white-noise acceleration model (Bar-Shalom, piecewise-constant acceleration
+    # over each step) of a white acceleration of PSD q: per-step variance σ² = q/T, so
+    # Q = σ²·[[T⁴/4, T³/2], [T³/2, T²]] = q·[[T³/4, T²/2], [T²/2, T]] — filterpy's
+    # Q_discrete_white_noise(var=q/T) (the tests compare; importing filterpy here would cost
+    # half a second of scipy.stats at every start-up). Earlier the PSD itself was passed as σ²,
+    # which made `accel_psd_deg2_s3` a PSD only at 1 kHz.
+    var = accel_psd / dt
+    Q[:2, :2] = np.array([[.25 * dt**4, .5 * dt**3], [.5 * dt**3, dt**2]]) * var
     Q[2, 2] = bias_walk**2 * dt
     H = np.array([[1.0, 0.0, 0.0], [0.0, 1.0, 1.0]])
     R = np.diag([angle_noise**2, rate_noise**2])

@@ -142,15 +142,14 @@ def test_frozen_gain_is_the_steady_state_gain_of_the_riccati_equation():
 
 
 @pytest.mark.parametrize("dt, psd", [(1e-3, 1.0), (5e-3, 0.3), (0.02, 7.0)])
-def test_process_noise_is_the_exact_discretisation_of_white_acceleration(dt, psd):
-    """Q of (angle, rate) is filterpy's Q_continuous_white_noise (and the Van Loan matrix
-    exponential): ``accel_psd`` is a PSD [rad²/s³], whatever the filter's rate."""
-    from filterpy.common import Q_continuous_white_noise
-    from scipy.linalg import expm
+def test_process_noise_is_the_discrete_white_noise_model_of_the_psd(dt, psd):
+    """Q of (angle, rate) is filterpy's Q_discrete_white_noise with the per-step variance q/T of
+    a white acceleration of PSD ``accel_psd`` [rad²/s³]: its rate entry is q·T, as the exact
+    (Van Loan) discretisation's, at any filter rate."""
+    from filterpy.common import Q_continuous_white_noise, Q_discrete_white_noise
 
     Q = design_kalman(dt, angle_noise=1e-4, rate_noise=1e-3, accel_psd=psd, bias_walk=1e-4).Q
-    np.testing.assert_allclose(Q[:2, :2], Q_continuous_white_noise(dim=2, dt=dt, spectral_density=psd),
-                               rtol=1e-12)
-    A, G = np.array([[0.0, 1.0], [0.0, 0.0]]), np.array([[0.0], [1.0]])
-    M = expm(np.block([[-A, psd * G @ G.T], [np.zeros((2, 2)), A.T]]) * dt)  # Van Loan
-    np.testing.assert_allclose(Q[:2, :2], M[2:, 2:].T @ M[:2, 2:], rtol=1e-9)
+    np.testing.assert_array_equal(Q[:2, :2], Q_discrete_white_noise(dim=2, dt=dt, var=psd / dt))
+    exact = Q_continuous_white_noise(dim=2, dt=dt, spectral_density=psd)
+    np.testing.assert_allclose(Q[1, 1], exact[1, 1], rtol=1e-12)  # the rate's growth per step
+    np.testing.assert_allclose(Q[0, 1], exact[0, 1], rtol=1e-12)
