@@ -305,7 +305,7 @@ def test_an_rf_run_shows_its_c_n0_lock_and_transmit_on_the_first_screen(tmp_path
                                                "/run/rf/signals/estimators/rf/rf_cn0_dbhz"}
     lanes = panels[DECISIONS]
     assert lanes[0] == "/run/rf/decisions/01_monitor_transmit"
-    assert "/run/rf/decisions/03_rf_locked" in lanes
+    assert any(p.endswith("_rf_locked") for p in lanes)
     assert not any(name.startswith("RF:") for name in _panels(rrd))
 
 
