@@ -96,7 +96,7 @@ def _ekf_kernel(t, gyro, accel, heading, p, stride, q_out, P_out, b_out, cov_out
     dx = np.empty(6)  # the error-state correction
     glp = np.empty(3)  # rest detector low-passes (sensor frame)
     alp = np.empty(3)
-    fl = np.empty(3)  # low-passed specific force (world frame)
+    fl = np.zeros(9)  # low-passed specific force (world frame) and its low-pass's states
     g = _start(t, gyro, accel, p, q, P, R, glp, alp, fl)
     rest_time = 0.0
     peak = 0.0

@@ -187,8 +187,11 @@ def _rest_time(g0, g1, g2, a0, a1, a2, b, P, glp, alp, dt, gain, g, rest_time, c
     # unknown to within the deviation threshold
     th_r2 = max(c.rate_floor2, 16.0 * max(P[3, 3], P[4, 4], P[5, 5]))
     norm_dev = abs(np.sqrt(alp[0] ** 2 + alp[1] ** 2 + alp[2] ** 2) - g)
+    # the raw (low-passed) rate itself within what a bias can be: a steady turn (a level yaw
+    # turn looks steady to every other test) is motion, not a bias to learn
+    lp_max = max(abs(glp[0]), abs(glp[1]), abs(glp[2]))
     if (dg < th_g2 and da < c.th_a2 and (rate < th_r2 or th_r2 >= th_g2)
-            and norm_dev < c.th_norm):
+            and norm_dev < c.th_norm and lp_max < c.bias_max):
         return rest_time + dt
     return 0.0
 
@@ -217,17 +220,67 @@ def _bias_at_rest(q, b, P, R, S, PH, K, dx, fl, alp, wx, wy, wz, dt, gain, g, c)
 
 
 @njit(cache=True, inline="always")
+def _butter2(tau, dt):
+    """Coefficients ``(b0, a1, a2)`` of the second-order Butterworth low-pass of time constant
+    ``tau`` (cut-off ``√2/(2πτ)``, the convention of VQF) at step ``dt``, bilinear transform;
+    ``b1 = 2·b0``, ``b2 = b0``. Its noise bandwidth is that of a first-order low-pass of the same
+    ``τ`` (``1/(4τ)``), so the noise left after it is the same ``density²/(2τ)``."""
+    fc = np.sqrt(2.0) / (2.0 * np.pi * tau)
+    cc = np.tan(np.pi * min(fc * dt, 0.49))
+    d = cc * cc + np.sqrt(2.0) * cc + 1.0
+    b0 = cc * cc / d
+    return b0, 2.0 * (cc * cc - 1.0) / d, (1.0 - np.sqrt(2.0) * cc + cc * cc) / d
+
+
+@njit(cache=True, inline="always")
+def _prime(fl, b0, a2):
+    """The low-pass's inner states ``fl[3:9]`` at the steady state of its output ``fl[0:3]``
+    (it restarts from there: no memory of what came before): for a constant input ``v`` the
+    transposed direct form holds ``s1 = v·(1 − b0)``, ``s2 = v·(b0 − a2)``."""
+    for i in range(3):
+        fl[3 + i] = fl[i] * (1.0 - b0)
+        fl[6 + i] = fl[i] * (b0 - a2)
+
+
+@njit(cache=True, inline="always")
 def _tilt_innovation(a0, a1, a2, elapsed, R, fl, dt, lowpass, c):
     """The direction of the world-frame specific force as a tilt error ``(y0, y1)`` ≈ (−δθy,
     +δθx), and the low-pass gain it went through (1: none; ``lowpass`` in motion). ``elapsed``:
-    the time since the first sample, ``t[k] − t[0]``."""
+    the time since the first sample, ``t[k] − t[0]``.
+
+    In motion the force is low-passed in the world frame by a second-order Butterworth filter
+    (``fl[0:3]`` its output, ``fl[3:9]`` its two states, transposed direct form; they are
+    linear in the force, so the correction steps rotate all three with the attitude and the
+    frames never mix): −40 dB/decade on the
+    accelerations of a motion, which average out, against −20 for a first-order filter of the
+    same noise bandwidth. Until the filter has filled (``elapsed < τ``) it is a running mean
+    (no memory of the initial guess); out of motion it follows the raw force."""
     c_lp = 1.0
     if lowpass:
-        # a running mean until the low-pass has filled (no memory of the initial guess)
-        c_lp = max(1.0 - np.exp(-dt / c.lp_tau), dt / (elapsed + dt))
-    for i in range(3):
-        fi = R[i, 0] * a0 + R[i, 1] * a1 + R[i, 2] * a2
-        fl[i] += c_lp * (fi - fl[i])
+        c_lp = 1.0 - np.exp(-dt / c.lp_tau)
+        if elapsed < c.lp_tau:
+            c_mean = dt / (elapsed + dt)
+            for i in range(3):
+                fi = R[i, 0] * a0 + R[i, 1] * a1 + R[i, 2] * a2
+                fl[i] += c_mean * (fi - fl[i])
+            b0, _, a2c = _butter2(c.lp_tau, dt)
+            _prime(fl, b0, a2c)
+            c_lp = max(c_lp, c_mean)
+        else:
+            b0, a1c, a2c = _butter2(c.lp_tau, dt)
+            # y = b0·x + s1;  s1 ← 2·b0·x − a1·y + s2;  s2 ← b0·x − a2·y
+            for i in range(3):
+                fi = R[i, 0] * a0 + R[i, 1] * a1 + R[i, 2] * a2
+                y = b0 * fi + fl[3 + i]
+                fl[3 + i] = 2.0 * b0 * fi - a1c * y + fl[6 + i]
+                fl[6 + i] = b0 * fi - a2c * y
+                fl[i] = y
+    else:
+        for i in range(3):
+            fl[i] = R[i, 0] * a0 + R[i, 1] * a1 + R[i, 2] * a2
+        if c.lp_tau > 0.0:
+            b0, _, a2c = _butter2(c.lp_tau, dt)
+            _prime(fl, b0, a2c)
     fn = np.sqrt(fl[0] * fl[0] + fl[1] * fl[1] + fl[2] * fl[2])
     v0, v1, v2 = fl[0] / fn, fl[1] / fn, fl[2] / fn
     vxy = np.sqrt(v0 * v0 + v1 * v1)
@@ -412,17 +465,20 @@ def _update_cov(P, K, PH, m):
 
 @njit(cache=True)
 def _inject(q, b, dx, bias_max, f):
-    """q ← Exp(δθ) ⊗ q (world-frame error), b ← b + δb (clipped); world vector f rotated along."""
+    """q ← Exp(δθ) ⊗ q (world-frame error), b ← b + δb (clipped); the world vectors of ``f``
+    (the low-pass's output and states, 3 each) rotated along."""
     e0, e1, e2, e3 = _qexp(dx[0], dx[1], dx[2])
     q[0], q[1], q[2], q[3] = _qmul(e0, e1, e2, e3, q[0], q[1], q[2], q[3])
     _normalise(q)
     for i in range(3):
         b[i] = min(max(b[i] + dx[3 + i], -bias_max), bias_max)
-    # f ← Exp(δθ) f: v' = v + 2w (u × v) + 2 u × (u × v), u the vector part
-    cx = e2 * f[2] - e3 * f[1]
-    cy = e3 * f[0] - e1 * f[2]
-    cz = e1 * f[1] - e2 * f[0]
-    f0 = f[0] + 2.0 * (e0 * cx + e2 * cz - e3 * cy)
-    f1 = f[1] + 2.0 * (e0 * cy + e3 * cx - e1 * cz)
-    f2 = f[2] + 2.0 * (e0 * cz + e1 * cy - e2 * cx)
-    f[0], f[1], f[2] = f0, f1, f2
+    # f ← Exp(δθ) f for the low-pass's output and its two states: v' = v + 2w (u × v) +
+    # 2 u × (u × v), u the vector part
+    for o in range(0, f.shape[0], 3):
+        cx = e2 * f[o + 2] - e3 * f[o + 1]
+        cy = e3 * f[o] - e1 * f[o + 2]
+        cz = e1 * f[o + 1] - e2 * f[o]
+        f0 = f[o] + 2.0 * (e0 * cx + e2 * cz - e3 * cy)
+        f1 = f[o + 1] + 2.0 * (e0 * cy + e3 * cx - e1 * cz)
+        f2 = f[o + 2] + 2.0 * (e0 * cz + e1 * cy - e2 * cx)
+        f[o], f[o + 1], f[o + 2] = f0, f1, f2
