@@ -38,12 +38,17 @@ class EkfParams:
     gyro_scale_tau: float = 1.0
     #: accelerometer white noise [m/s²/√Hz] (300 µg/√Hz)
     accel_noise: float = 300e-6 * G0
-    #: low-pass time constant of the world-frame specific force in motion [s] (0 = off)
-    accel_lp_tau: float = 2.0
-    #: non-gravity acceleration always allowed for in motion, 1σ [m/s²]
-    accel_motion: float = 0.3
-    #: correlation time of non-gravity accelerations (turns them into a noise density) [s]
-    accel_dist_tau: float = 0.25
+    #: time constant of the second-order Butterworth low-pass of the world-frame specific force
+    #: in motion [s] (0 = off; cut-off √2/(2πτ), VQF's convention): a motion's accelerations
+    #: integrate to a bounded velocity and average out over a few seconds, the gyro's drift
+    #: (≲ 0.01°/s after rest) does not grow over them
+    accel_lp_tau: float = 2.5
+    #: non-gravity acceleration always allowed for in motion after the low-pass, 1σ [m/s²]
+    #: (what is left of a hand-held motion's acceleration past a 2.5 s Butterworth: a few cm/s²)
+    accel_motion: float = 0.03
+    #: correlation time of the non-gravity accelerations the peak detector sees (turns them into
+    #: a noise density) [s]: impacts, vibration and its aliases, tens of ms
+    accel_dist_tau: float = 0.05
     #: decay time of the disturbance peak detector [s]
     accel_dist_hold: float = 1.0
     #: share of the raw ``| |a| − g |`` excess counted as disturbance when low-passing [-]

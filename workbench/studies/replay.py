@@ -146,15 +146,12 @@ def load_imu(path, fmt: str | None = None, *, recover: bool = False):
 def replay_attitude(record, names, params=None, estimates: dict | None = None) -> dict:
     """Run each attitude estimator in ``names`` on ``record``; figures per estimator.
     ``estimates``: a dict that receives each estimator's attitudes ``q`` (n, 4)."""
-    from estimators.attitude import run_attitude
     from workbench.scoring.orientation import orientation_errors
+    from workbench.studies.replay_many import _is_ref, run_estimator
 
     out = {}
-    for name in names:
-        run_attitude(name, record.t[:200], record.gyro[:200], record.accel[:200], params)  # JIT
-        t0 = time.perf_counter()
-        q, _ = run_attitude(name, record.t, record.gyro, record.accel, params)
-        seconds = time.perf_counter() - t0
+    for name in names:  # a third-party reference runs outside the loop, at its own defaults
+        q, seconds = run_estimator(name, record, None if _is_ref(name) else params)
         figures = {"samples": int(len(record)), "seconds": seconds}
         if record.q_ref is not None:
             figures.update(orientation_errors(q, record.q_ref, record.valid))
@@ -378,10 +375,12 @@ def main(path, estimators, fmt=None, as_json=False, sets=(), recover=False, expo
                 for key, value in fig.items():
                     print(f"    {key:<36} {value:.6g}")
         return 0
-    unknown = [e for e in estimators if e not in PARAMS]
+    from estimators.attitude.reference import REFERENCES
+
+    unknown = [e for e in estimators if e not in PARAMS and e not in REFERENCES]
     if unknown:
         raise WorkbenchError(f"--estimator: {unknown[0]!r} is not an attitude estimator "
-                             f"(known: {', '.join(PARAMS)})")
+                             f"(known: {', '.join([*PARAMS, *REFERENCES])})")
     params = _parse_sets(sets)
     from workbench.io.outputs import refuse_overwrite, table_path, write_frame
 
@@ -416,6 +415,9 @@ def main(path, estimators, fmt=None, as_json=False, sets=(), recover=False, expo
                   f"{fig['total_rmse_deg']:>9.3f}°{rate:>12.3g}")
         else:
             print(f"{name:<16}{'(no reference orientation in the recording)':>33}{rate:>12.3g}")
+    for name in report["estimators"]:
+        if name in REFERENCES:
+            print(f"{name}: third-party reference, outside the compiled loop ({REFERENCES[name]})")
     for what in ("export", "plot"):
         if what in report:
             print(f"wrote {report[what]}")
