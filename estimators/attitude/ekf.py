@@ -70,7 +70,7 @@ def _ekf_sample(q, b, P, R, M, MC, T1, PH, K, S, dx, glp, alp, fl, g0, g1, g2, a
         elif c.reject:
             r, gated_time = _gate(P, y0, y1, r, rc, c_lp, dt, g, gated_time, c)
         if not realign:
-            _tilt_update(q, b, P, PH, K, dx, fl, y0, y1, r, c.bias_max)
+            _tilt_update(q, b, P, PH, K, dx, fl, y0, y1, r, c.bias_max, c_lp < 1.0)
 
     if np.isfinite(heading):
         heading_aligned = _heading_update(q, b, P, R, PH, K, dx, fl, heading, heading_aligned, c)

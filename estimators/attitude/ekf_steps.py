@@ -362,9 +362,14 @@ def _gate(P, y0, y1, r, rc, c_lp, dt, g, gated_time, c):
 
 
 @njit(cache=True, inline="always")
-def _tilt_update(q, b, P, PH, K, dx, fl, y0, y1, r, bias_max):
+def _tilt_update(q, b, P, PH, K, dx, fl, y0, y1, r, bias_max, tilt_only):
     """The accelerometer's update: gravity sees only δθx, δθy, a 2D measurement ``y ≈ (−δθy,
-    δθx)`` of noise ``r`` each (the heading error is exactly decoupled from it)."""
+    δθx)`` of noise ``r`` each (the heading error is exactly decoupled from it).
+
+    ``tilt_only``: a consider (Schmidt) update that corrects the attitude, not the bias — for
+    the low-passed force, whose lag (a second-order filter's, up to 180° of phase) would make
+    the bias loop closed through it ring and run away; the bias error stays in P, its
+    correlation with the attitude error kept, ``P − K·PHᵀ − PH·Kᵀ + K·S·Kᵀ``."""
     s00 = P[1, 1] + r
     s11 = P[0, 0] + r
     s01 = -P[0, 1]
@@ -373,10 +378,24 @@ def _tilt_update(q, b, P, PH, K, dx, fl, y0, y1, r, bias_max):
     for i in range(6):
         PH[i, 0] = -P[i, 1]
         PH[i, 1] = P[i, 0]
-        K[i, 0] = PH[i, 0] * i00 + PH[i, 1] * i01
-        K[i, 1] = PH[i, 0] * i01 + PH[i, 1] * i11
+        if tilt_only and i >= 3:
+            K[i, 0] = 0.0
+            K[i, 1] = 0.0
+        else:
+            K[i, 0] = PH[i, 0] * i00 + PH[i, 1] * i01
+            K[i, 1] = PH[i, 0] * i01 + PH[i, 1] * i11
         dx[i] = K[i, 0] * y0 + K[i, 1] * y1
-    _update_cov(P, K, PH, 2)
+    if tilt_only:
+        for i in range(6):
+            for j in range(i, 6):
+                ks0 = K[i, 0] * s00 + K[i, 1] * s01
+                ks1 = K[i, 0] * s01 + K[i, 1] * s11
+                v = (P[i, j] - K[i, 0] * PH[j, 0] - K[i, 1] * PH[j, 1] - PH[i, 0] * K[j, 0]
+                     - PH[i, 1] * K[j, 1] + ks0 * K[j, 0] + ks1 * K[j, 1])
+                P[i, j] = v
+                P[j, i] = v
+    else:
+        _update_cov(P, K, PH, 2)
     _inject(q, b, dx, bias_max, fl)
 
 

@@ -28,6 +28,11 @@ def add_parser(subparsers):
                    help="estimator to compare (repeatable): a joint-angle estimator type, e.g. "
                    "kalman, complementary; or, in a scenario with attitude estimators, one of "
                    "its [estimators.<name>] (default: all of them)")
+    p.add_argument("--reference", action="append", metavar="NAME",
+                   help="a scenario with attitude estimators: also run a third-party reference "
+                   "estimator (repeatable): vqf (VQF 2.1, the vqf package) or madgwick (the ahrs "
+                   "package, gain 0.033), at its default parameters, on the same base-IMU samples "
+                   "— outside the compiled loop, after the run, without lever-arm compensation")
     p.add_argument("--seeds", type=int, default=1, metavar="N",
                    help="number of seeds (noise and motion realisations), mean ± std reported")
     options(p, sets=True, plot="overlay plot (default logs/compare-*.png)",
@@ -41,4 +46,5 @@ def command(args) -> int:
     from workbench.studies.compare_estimators import main
 
     return main(args.scenario, args.estimator or [], seeds=args.seeds, sets=args.set or (),
-                plot_path=args.plot, as_json=args.json, force=args.force)
+                plot_path=args.plot, as_json=args.json, force=args.force,
+                references=args.reference or ())

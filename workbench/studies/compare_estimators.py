@@ -177,7 +177,37 @@ def _time_replay(scenario, result, name) -> tuple[float, np.ndarray]:
     return seconds, out[:, layout.get(f"estimators.{name}").slice]
 
 
-def compare_attitude(scenario, names=None, seeds: int = 1) -> tuple[dict, dict]:
+def _reference_figures(scenario, result, names, references, q_ref_all, every) -> dict:
+    """The third-party references (:mod:`estimators.attitude.reference`) on the base IMU of the
+    first compared estimator, its samples at the gyro's rate taken from the run's record, scored
+    over the samples that estimator counts: ``{name: (figures, q, rows)}``. They run outside the
+    loop on what its sensors delivered, without the lever-arm compensation ours apply."""
+    from estimators.attitude.reference import run_reference
+    from workbench.scoring.orientation import orientation_errors
+
+    sec = attitude_estimators(scenario)[names[0]]
+    gyro_cfg = scenario.config.sensors[sec.gyro]
+    record_hz = scenario.config.rates.plant_hz / every
+    step = max(1, int(round(record_hz / float(gyro_cfg.rate_hz))))
+    rows = np.arange(0, result.t.size, step)
+    t = result.t[rows]
+    gyro = np.ascontiguousarray(result.signals[f"sensors.{sec.gyro}"][rows, :3], dtype=float)
+    accel = np.ascontiguousarray(result.signals[f"sensors.{sec.accel}"][rows, :3], dtype=float)
+    est = result.signals[f"estimators.{names[0]}"]
+    valid = est[rows, result.columns[f"estimators.{names[0]}"].index("valid")] == 1.0
+    out = {}
+    for ref in references:
+        t0 = time.perf_counter()
+        q = run_reference(ref, t, gyro, accel)
+        seconds = time.perf_counter() - t0
+        fig = orientation_errors(q, q_ref_all[rows], valid)
+        fig["recorded_samples"] = int(len(q))
+        fig["seconds"] = seconds
+        out[ref] = (fig, q, rows, valid)
+    return out
+
+
+def compare_attitude(scenario, names=None, seeds: int = 1, references=()) -> tuple[dict, dict]:
     """The scenario's attitude estimators (``names``: some of its ``[estimators.*]``; default all)
     on the same samples, one simulation per seed: ``({name: [figures of seed 0, …]}, traces)``,
     the figures those of ``workbench replay --json`` (:data:`ATTITUDE_KEYS`), the traces of the
@@ -197,7 +227,14 @@ def compare_attitude(scenario, names=None, seeds: int = 1) -> tuple[dict, dict]:
                                  f"{where} (it has: {', '.join(found)})")
     plant_hz = scenario.config.rates.plant_hz
     every = _record_every(scenario, names)
-    per_seed: dict[str, list] = {name: [] for name in names}
+    from estimators.attitude.reference import REFERENCES
+
+    references = list(dict.fromkeys(references or ()))
+    for ref in references:
+        if ref not in REFERENCES:
+            raise WorkbenchError(f"--reference: {ref!r} is not a reference estimator (known: "
+                                 f"{', '.join(REFERENCES)})")
+    per_seed: dict[str, list] = {name: [] for name in names + references}
     traces = {}
     for n in range(seeds):
         sc = scenario.with_overrides([f"seed={scenario.config.seed + n}",
@@ -215,6 +252,13 @@ def compare_attitude(scenario, names=None, seeds: int = 1) -> tuple[dict, dict]:
             if n == 0:
                 ang = error_angles(error_quaternion(q, q_ref))
                 traces[name] = (result.t, ang["inclination"], ang["heading"], valid)
+        if references:
+            refs = _reference_figures(scenario, result, names, references, q_ref, every)
+            for ref, (fig, q, rows, valid) in refs.items():
+                per_seed[ref].append({k: fig[k] for k in ATTITUDE_KEYS})
+                if n == 0:
+                    ang = error_angles(error_quaternion(q, q_ref[rows]))
+                    traces[ref] = (result.t[rows], ang["inclination"], ang["heading"], valid)
     return per_seed, traces
 
 
@@ -229,12 +273,19 @@ def format_attitude_table(summary: dict, seeds: int, scenario_name: str) -> str:
              f"({seeds} seed{'s' if seeds > 1 else ''}; BROAD's figures over the valid samples)",
              f"{'estimator':<16}{'inclination':>{width}}{'heading':>{width}}{'total':>{width}}"
              f"{'samples/s':>12}"]
+    from estimators.attitude.reference import REFERENCES
+
     for name, fig in summary.items():
         sec = fig["seconds"]["mean"]
         rate = fig["recorded_samples"]["mean"] / sec if sec > 0 else float("inf")
-        lines.append(f"{name:<16}{cell(fig, 'inclination_rmse_deg'):>{width}}"
+        shown = name + "†" if name in REFERENCES else name
+        lines.append(f"{shown:<16}{cell(fig, 'inclination_rmse_deg'):>{width}}"
                      f"{cell(fig, 'heading_rmse_deg'):>{width}}{cell(fig, 'total_rmse_deg'):>{width}}"
                      f"{rate:>12.3g}")
+    for name in summary:
+        if name in REFERENCES:
+            lines.append(f"{name}† third-party reference, outside the compiled loop, on the "
+                         f"base IMU's samples without lever-arm compensation: {REFERENCES[name]}")
     return "\n".join(lines)
 
 
@@ -278,7 +329,7 @@ def plot_attitude(traces: dict, path: Path, title: str) -> Path:
 
 
 def main(scenario_path, names, seeds=1, sets=(), plot_path=None, as_json=False,
-         force=False) -> int:
+         force=False, references=()) -> int:
     """CLI body of ``workbench compare-estimators``."""
     import json
 
@@ -292,7 +343,7 @@ def main(scenario_path, names, seeds=1, sets=(), plot_path=None, as_json=False,
     path = refuse_overwrite(plot_path, force) if plot_path else \
         default_output(f"compare-{scenario.name}", ".png")
     if attitude_estimators(scenario):
-        per_seed_a, traces_a = compare_attitude(scenario, names, seeds)
+        per_seed_a, traces_a = compare_attitude(scenario, names, seeds, references)
         summary = summarise(per_seed_a)
         plot_attitude(traces_a, path, f"{scenario.name}: attitude error against the truth, the "
                       f"same IMU samples for every estimator (seed {scenario.config.seed})")
@@ -303,6 +354,10 @@ def main(scenario_path, names, seeds=1, sets=(), plot_path=None, as_json=False,
             print(format_attitude_table(summary, seeds, scenario.name))
             print(f"wrote {path}")
         return 0
+    if references:
+        raise WorkbenchError("--reference: the reference estimators are attitude estimators; "
+                             f"{scenario.path or scenario.name} has none ([estimators.<name>] "
+                             "type = \"attitude-ekf\", …) to compare them with")
     if not names:
         raise WorkbenchError("--estimator: required (the scenario has no attitude estimators "
                              "[estimators.<name>] to compare; name joint-angle estimators, e.g. "
