@@ -16,6 +16,7 @@ import workbench._numba_cache  # noqa: F401  (the one cache mechanism, before an
 from estimators.attitude.ekf_steps import (
     _accel_noise,
     _bias_at_rest,
+    _bias_in_motion,
     _constants,
     _gate,
     _heading_update,
@@ -71,6 +72,8 @@ def _ekf_sample(q, b, P, R, M, MC, T1, PH, K, S, dx, glp, alp, fl, g0, g1, g2, a
             r, gated_time = _gate(P, y0, y1, r, rc, c_lp, dt, g, gated_time, c)
         if not realign:
             _tilt_update(q, b, P, PH, K, dx, fl, y0, y1, r, c.bias_max, c_lp < 1.0)
+            if c_lp < 1.0 and c.bias_motion_tau > 0.0:
+                _bias_in_motion(b, R, dx, c.bias_motion_tau, c.bias_max)
 
     if np.isfinite(heading):
         heading_aligned = _heading_update(q, b, P, R, PH, K, dx, fl, heading, heading_aligned, c)

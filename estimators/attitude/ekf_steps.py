@@ -22,6 +22,7 @@ from estimators.attitude.params import (
     _ACCEL_MOTION,
     _ACCEL_NOISE,
     _ACCEL_RAW_WEIGHT,
+    _BIAS_MOTION_TAU,
     _GATE_CHI2,
     _GRAVITY,
     _GYRO_BIAS_INIT,
@@ -72,6 +73,7 @@ Constants = namedtuple("Constants", [
     "reject",  # disturbance handling on
     "use_rest",  # rest detection on
     "heading_tilt",  # an aiding heading corrects the tilt too
+    "bias_motion_tau",  # integral time constant of the bias in motion [s] (0: off)
 ])
 """What the steps read of the parameters, derived once per record (:func:`_constants`)."""
 
@@ -85,7 +87,7 @@ def _constants(p):
                      p[_RECOVER_TIME], p[_REST_GYRO_TH] ** 2, p[_REST_ACCEL_TH] ** 2,
                      p[_REST_NORM_TH], p[_REST_MIN_TIME], p[_REST_LP_TAU], p[_REST_RATE_FLOOR] ** 2,
                      p[_HEADING_NOISE] ** 2, p[_GRAVITY], p[_REJECT] != 0.0, p[_REST] != 0.0,
-                     p[_HEADING_TILT] != 0.0)
+                     p[_HEADING_TILT] != 0.0, p[_BIAS_MOTION_TAU])
 
 
 @njit(cache=True, inline="always")
@@ -306,6 +308,19 @@ def _accel_noise(an, fl, g, dt, c_lp, rest, peak, c):
         if not rest:
             rc += 2.0 * c.dist_tau * (c.motion2 + peak * peak)
     return rc, peak
+
+
+@njit(cache=True, inline="always")
+def _bias_in_motion(b, R, dx, tau, bias_max):
+    """The bias in motion, from the attitude corrections of the low-passed force (which leave
+    the bias alone, :func:`_tilt_update`): a bias error ``δb`` drifts the attitude by
+    ``−R·δb·dt`` per sample, which the corrections ``δθ`` undo, so ``−Rᵀ·δθ/dt`` (its world-
+    horizontal part: gravity does not see the vertical one) reads ``δb``; integrated with time
+    constant ``tau`` (≫ the low-pass's, so the loop through the filter's lag stays stable), as
+    the integral term of a complementary filter."""
+    for i in range(3):
+        d = -(R[0, i] * dx[0] + R[1, i] * dx[1]) / tau
+        b[i] = min(max(b[i] + d, -bias_max), bias_max)
 
 
 @njit(cache=True, inline="always")

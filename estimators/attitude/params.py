@@ -30,6 +30,11 @@ class EkfParams:
     gyro_bias_rw: float = 1e-5
     #: initial gyro bias uncertainty, 1σ [rad/s] (factory-trimmed zero-rate offset)
     gyro_bias_init: float = 0.5 * DEG
+    #: in motion the bias follows the attitude corrections of the low-passed accelerometer,
+    #: integrated with this time constant [s] (0 = off): forty times the low-pass's, so the
+    #: loop closed through the filter's lag stays well damped, and the time scale over which a
+    #: MEMS gyro's bias is taken as constant (VQF's bias forgetting time, 100 s)
+    gyro_bias_motion_tau: float = 100.0
     #: the bias estimate is clipped to ±this per axis [rad/s]
     gyro_bias_max: float = 5.0 * DEG
     #: gyro scale-factor + misalignment error, 1σ [-] (datasheets ±0.5–3 %)
@@ -106,15 +111,16 @@ class EkfParams:
         return np.array([float(v) for v in astuple(self)], dtype=np.float64)
 
 
-_EKF_FIELDS = ("gyro_noise", "gyro_bias_rw", "gyro_bias_init", "gyro_bias_max",
+_EKF_FIELDS = ("gyro_noise", "gyro_bias_rw", "gyro_bias_init", "gyro_bias_motion_tau",
+               "gyro_bias_max",
                "gyro_scale_error", "gyro_scale_tau", "accel_noise", "accel_lp_tau", "accel_motion",
                "accel_dist_tau", "accel_dist_hold", "accel_raw_weight", "gate_chi2",
                "recover_time", "rest_gyro_th", "rest_accel_th", "rest_norm_th", "rest_min_time",
                "rest_lp_tau", "rest_rate_floor", "init_time", "init_tilt_std", "init_heading_std",
                "heading_noise", "gravity", "reject_disturbances", "rest_detection", "heading_tilt")
 # indices into EkfParams.array(), compile-time constants for the kernel
-(_GYRO_NOISE, _GYRO_BIAS_RW, _GYRO_BIAS_INIT, _GYRO_BIAS_MAX, _GYRO_SCALE_ERROR, _GYRO_SCALE_TAU,
- _ACCEL_NOISE, _ACCEL_LP_TAU, _ACCEL_MOTION, _ACCEL_DIST_TAU, _ACCEL_DIST_HOLD, _ACCEL_RAW_WEIGHT,
+(_GYRO_NOISE, _GYRO_BIAS_RW, _GYRO_BIAS_INIT, _BIAS_MOTION_TAU, _GYRO_BIAS_MAX, _GYRO_SCALE_ERROR,
+ _GYRO_SCALE_TAU, _ACCEL_NOISE, _ACCEL_LP_TAU, _ACCEL_MOTION, _ACCEL_DIST_TAU, _ACCEL_DIST_HOLD, _ACCEL_RAW_WEIGHT,
  _GATE_CHI2, _RECOVER_TIME, _REST_GYRO_TH, _REST_ACCEL_TH, _REST_NORM_TH, _REST_MIN_TIME,
  _REST_LP_TAU, _REST_RATE_FLOOR, _INIT_TIME, _INIT_TILT_STD, _INIT_HEADING_STD, _HEADING_NOISE,
  _GRAVITY, _REJECT, _REST, _HEADING_TILT) = range(len(_EKF_FIELDS))
