@@ -14,9 +14,11 @@ from numba import njit
 
 import workbench._numba_cache  # noqa: F401  (the one cache mechanism, before any @njit)
 from estimators.attitude.ekf_steps import (
+    FL_SIZE,
     _accel_noise,
     _bias_at_rest,
     _bias_in_motion,
+    _prime_bias,
     _constants,
     _gate,
     _heading_update,
@@ -69,11 +71,13 @@ def _ekf_sample(q, b, P, R, M, MC, T1, PH, K, S, dx, glp, alp, fl, g0, g1, g2, a
         if c.reject and rest:
             realign = _realign_at_rest(q, b, P, R, dx, fl, alp, r, dt, c)
         elif c.reject:
-            r, gated_time = _gate(P, y0, y1, r, rc, c_lp, dt, g, gated_time, c)
+            r, gated_time, peak = _gate(P, y0, y1, r, rc, c_lp, dt, g, gated_time, peak, c)
         if not realign:
             _tilt_update(q, b, P, PH, K, dx, fl, y0, y1, r, c.bias_max, c_lp < 1.0)
-            if c_lp < 1.0 and c.bias_motion_tau > 0.0:
-                _bias_in_motion(b, R, dx, c.bias_motion_tau, c.bias_max)
+            if lowpass and elapsed >= c.lp_tau and c.bias_motion_tau > 0.0:
+                _bias_in_motion(b, P, R, dx, fl, dt, c)
+            else:
+                _prime_bias(fl, R, b, dt, c)
 
     if np.isfinite(heading):
         heading_aligned = _heading_update(q, b, P, R, PH, K, dx, fl, heading, heading_aligned, c)
@@ -99,7 +103,7 @@ def _ekf_kernel(t, gyro, accel, heading, p, stride, q_out, P_out, b_out, cov_out
     dx = np.empty(6)  # the error-state correction
     glp = np.empty(3)  # rest detector low-passes (sensor frame)
     alp = np.empty(3)
-    fl = np.zeros(9)  # low-passed specific force (world frame) and its low-pass's states
+    fl = np.zeros(FL_SIZE)  # world-frame low-passes: the specific force, the bias channels
     g = _start(t, gyro, accel, p, q, P, R, glp, alp, fl)
     rest_time = 0.0
     peak = 0.0

@@ -304,23 +304,90 @@ def _accel_noise(an, fl, g, dt, c_lp, rest, peak, c):
         if c_lp < 1.0:
             excess = max(c.raw_weight * excess,
                          abs(fl[2] - g) - 3.0 * np.sqrt(sa2 / (2.0 * c.lp_tau)))
-        peak = max(max(excess, 0.0), peak * np.exp(-dt / c.hold))
+        # the peak decays as the low-pass forgets (in motion), at least over ``hold``
+        hold = max(c.hold, c.lp_tau) if c_lp < 1.0 else c.hold
+        peak = max(max(excess, 0.0), peak * np.exp(-dt / hold))
         if not rest:
             rc += 2.0 * c.dist_tau * (c.motion2 + peak * peak)
     return rc, peak
 
 
+FL_FORCE = 9
+"""``fl[0:9]``: the low-passed world-frame force (output, two states); then :data:`FL_BIAS`."""
+FL_BIAS = 24
+"""``fl[9:33]``: eight more channels of the same low-pass (output, two states each) for the bias
+in motion: the world-horizontal rows of ``R`` (6) and of ``R·b`` (2)."""
+FL_SIZE = FL_FORCE + FL_BIAS
+BIAS_MOTION_STD = 0.1 * np.pi / 180.0
+"""The 1σ the bias in motion settles to [rad/s] (VQF's ``biasSigmaMotion``, 0.1°/s): what the
+corrections of a low-passed accelerometer tell of it."""
+
+
 @njit(cache=True, inline="always")
-def _bias_in_motion(b, R, dx, tau, bias_max):
-    """The bias in motion, from the attitude corrections of the low-passed force (which leave
-    the bias alone, :func:`_tilt_update`): a bias error ``δb`` drifts the attitude by
-    ``−R·δb·dt`` per sample, which the corrections ``δθ`` undo, so ``−Rᵀ·δθ/dt`` (its world-
-    horizontal part: gravity does not see the vertical one) reads ``δb``; integrated with time
-    constant ``tau`` (≫ the low-pass's, so the loop through the filter's lag stays stable), as
-    the integral term of a complementary filter."""
-    for i in range(3):
-        d = -(R[0, i] * dx[0] + R[1, i] * dx[1]) / tau
-        b[i] = min(max(b[i] + d, -bias_max), bias_max)
+def _bias_channels(R, b, k):
+    """Input ``k`` of the bias channels: ``R[0, :]``, ``R[1, :]``, then ``(R·b)_x, (R·b)_y``."""
+    if k < 6:
+        return R[k // 3, k % 3]
+    i = k - 6
+    return R[i, 0] * b[0] + R[i, 1] * b[1] + R[i, 2] * b[2]
+
+
+@njit(cache=True, inline="always")
+def _prime_bias(fl, R, b, dt, c):
+    """Out of motion (or while the force's low-pass fills) the bias channels follow their
+    inputs, at their steady state."""
+    if c.lp_tau > 0.0 and c.bias_motion_tau > 0.0:
+        b0, _, a2c = _butter2(c.lp_tau, dt)
+        for k in range(8):
+            o = FL_FORCE + 3 * k
+            v = _bias_channels(R, b, k)
+            fl[o] = v
+            fl[o + 1] = v * (1.0 - b0)
+            fl[o + 2] = v * (b0 - a2c)
+
+
+@njit(cache=True, inline="always")
+def _bias_in_motion(b, P, R, dx, fl, dt, c):
+    """The gyro bias in motion, from the attitude corrections of the low-passed force (which
+    leave the bias alone, :func:`_tilt_update`) — the measurement model of VQF's motion bias
+    estimation (Laidig & Seel 2023), our own derivation and code:
+
+    a bias error ``δb = b − b̂`` drifts the attitude by ``−R·δb·dt`` per sample; the corrections
+    ``δθ`` undo that drift as the low-pass lets it through, ``δθ/dt ≈ −LP(R)·b + LP(R·b̂)`` on
+    the world-horizontal axes (gravity does not see the vertical one). So
+    ``m = −δθ/dt + LP(R·b̂)`` measures ``LP(R)·b`` — the same low-pass on ``R`` and ``R·b̂``
+    as on the force, so the filter's lag is in the model, and ``m`` does not depend on ``b̂``:
+    the loop through it cannot ring. ``b̂`` follows by least-mean-squares steps of time
+    constant ``bias_motion_tau``, clipped to ``gyro_bias_max``."""
+    b0, a1c, a2c = _butter2(c.lp_tau, dt)
+    for k in range(8):
+        o = FL_FORCE + 3 * k
+        x = _bias_channels(R, b, k)
+        y = b0 * x + fl[o + 1]
+        fl[o + 1] = 2.0 * b0 * x - a1c * y + fl[o + 2]
+        fl[o + 2] = b0 * x - a2c * y
+        fl[o] = y
+    mu = dt / c.bias_motion_tau
+    e = np.empty(2)
+    for i in range(2):
+        lr = FL_FORCE + 9 * i  # LP(R)[i, :] at fl[lr], fl[lr + 3], fl[lr + 6]
+        pred = fl[lr] * b[0] + fl[lr + 3] * b[1] + fl[lr + 6] * b[2]
+        m = -dx[i] / dt + fl[FL_FORCE + 18 + 3 * i]
+        e[i] = m - pred
+    for j in range(3):
+        h0, h1 = fl[FL_FORCE + 3 * j], fl[FL_FORCE + 9 + 3 * j]
+        b[j] = min(max(b[j] + mu * (h0 * e[0] + h1 * e[1]), -c.bias_max), c.bias_max)
+        # its uncertainty: the axis's bias variance relaxes towards BIAS_MOTION_STD² as fast
+        # as the axis is seen (h² = how horizontal it is), never growing here (a congruence
+        # on row and column j of P: it stays positive)
+        h2 = h0 * h0 + h1 * h1
+        old = P[3 + j, 3 + j]
+        new = (1.0 - mu * h2) * old + mu * h2 * BIAS_MOTION_STD ** 2
+        if new < old:
+            sc = np.sqrt(new / old)
+            for i in range(6):
+                P[3 + j, i] *= sc
+                P[i, 3 + j] *= sc
 
 
 @njit(cache=True, inline="always")
@@ -349,7 +416,7 @@ def _realign_at_rest(q, b, P, R, dx, fl, alp, r, dt, c):
 
 
 @njit(cache=True, inline="always")
-def _gate(P, y0, y1, r, rc, c_lp, dt, g, gated_time, c):
+def _gate(P, y0, y1, r, rc, c_lp, dt, g, gated_time, peak, c):
     """The χ² gate on the tilt innovation, in motion; returns the measurement noise ``r`` (an
     outlier's inflated steeply, ``(d²/gate)²``, which rejects bursts) and the time gated.
 
@@ -373,7 +440,15 @@ def _gate(P, y0, y1, r, rc, c_lp, dt, g, gated_time, c):
         gated_time = 0.0
     elif d2 > gate:
         r *= (d2 / gate) ** 2
-    return r, gated_time
+        if c_lp < 1.0 and c.dist_tau > 0.0:
+            # what passed the low-pass stays in it for its memory: the peak detector keeps the
+            # non-gravity acceleration this inflation stands for (decaying with the low-pass's
+            # time constant, :func:`_accel_noise`), so the disturbance is not let in as soon as
+            # the gate's own inflation lapses
+            equiv = (r * dt * g * g - c.sa2) / (2.0 * c.dist_tau) - c.motion2
+            if equiv > peak * peak:
+                peak = np.sqrt(equiv)
+    return r, gated_time, peak
 
 
 @njit(cache=True, inline="always")
@@ -508,7 +583,7 @@ def _inject(q, b, dx, bias_max, f):
         b[i] = min(max(b[i] + dx[3 + i], -bias_max), bias_max)
     # f ← Exp(δθ) f for the low-pass's output and its two states: v' = v + 2w (u × v) +
     # 2 u × (u × v), u the vector part
-    for o in range(0, f.shape[0], 3):
+    for o in range(0, FL_FORCE, 3):
         cx = e2 * f[o + 2] - e3 * f[o + 1]
         cy = e3 * f[o] - e1 * f[o + 2]
         cz = e1 * f[o + 1] - e2 * f[o]

@@ -30,11 +30,11 @@ class EkfParams:
     gyro_bias_rw: float = 1e-5
     #: initial gyro bias uncertainty, 1σ [rad/s] (factory-trimmed zero-rate offset)
     gyro_bias_init: float = 0.5 * DEG
-    #: in motion the bias follows the attitude corrections of the low-passed accelerometer,
-    #: integrated with this time constant [s] (0 = off): forty times the low-pass's, so the
-    #: loop closed through the filter's lag stays well damped, and the time scale over which a
-    #: MEMS gyro's bias is taken as constant (VQF's bias forgetting time, 100 s)
-    gyro_bias_motion_tau: float = 100.0
+    #: in motion the bias follows the attitude corrections of the low-passed accelerometer
+    #: (a least-mean-squares fit with the low-pass's lag in its model, as VQF's) with this time
+    #: constant [s] (0 = off): eight times the low-pass's, so it averages over many of the
+    #: motion's turns
+    gyro_bias_motion_tau: float = 20.0
     #: the bias estimate is clipped to ±this per axis [rad/s]
     gyro_bias_max: float = 5.0 * DEG
     #: gyro scale-factor + misalignment error, 1σ [-] (datasheets ±0.5–3 %)
@@ -59,8 +59,9 @@ class EkfParams:
     #: share of the raw ``| |a| − g |`` excess counted as disturbance when low-passing [-]
     #: (the low-pass averages the rest of it out)
     accel_raw_weight: float = 0.2
-    #: soft gate on the normalised accelerometer innovation (χ², 2 dof; 13.8 = 99.9 %)
-    gate_chi2: float = 13.8
+    #: soft gate on the normalised accelerometer innovation (χ², 2 dof; 5.99 = 95 %): with the
+    #: low-pass in front, an innovation this far out is a sustained acceleration, not noise
+    gate_chi2: float = 5.99
     #: innovations outside the gate for this long mean the filter is off, not disturbed: its
     #: tilt covariance is widened until they pass [s]
     recover_time: float = 5.0
