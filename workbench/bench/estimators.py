@@ -1,8 +1,9 @@
 """Benchmark entry of the estimators: samples per second, against filterpy's pure-Python filter.
 
 The per-axis filters (Kalman, complementary) are timed over a random-walk angle with rate
-measurements, the attitude filters through :func:`estimators.attitude.bench_attitude`; the
-baseline is filterpy's ``KalmanFilter`` on the same per-axis model, one axis (interpreted).
+measurements, the attitude filters through :func:`estimators.attitude.bench_attitude` (and the
+third-party reference VQF, its compiled core, on the same record, for scale); the baseline is
+filterpy's ``KalmanFilter`` on the same per-axis model, one axis (interpreted).
 """
 
 from __future__ import annotations
@@ -54,9 +55,17 @@ def _bench_estimators(ctx: Context) -> list[Result]:
         results.append(with_target(Result(f"estimator_{name}_samples_per_s", rate_s, "samples/s",
                                           "filterpy_kalman_samples_per_s", rate_s / base),
                                    ">=", 1e6))
-    for name, target in (("attitude-ekf", 2e5), ("mahony", None)):
+    for name, target in (("attitude-ekf", 2e6), ("mahony", None)):
         rate_s = bench_attitude(name, n=n)
         res = Result(f"estimator_{name}_samples_per_s", rate_s, "samples/s",
                      "filterpy_kalman_samples_per_s", rate_s / base)
         results.append(with_target(res, ">=", target) if target else res)
+    # the third-party reference VQF (its C++ core) on the same synthetic record, for scale
+    from estimators.attitude.api import synthetic_record
+    from estimators.attitude.reference import vqf_attitude
+
+    t, gyro, accel = synthetic_record(n)
+    rate_s = n / median_time(lambda: vqf_attitude(t, gyro, accel), max(1, ctx.repeats // 3))
+    results.append(Result("reference_vqf_samples_per_s", rate_s, "samples/s",
+                          "filterpy_kalman_samples_per_s", rate_s / base))
     return results

@@ -417,7 +417,7 @@ def main(path, estimators, fmt=None, as_json=False, sets=(), recover=False, expo
             print(f"{name:<16}{'(no reference orientation in the recording)':>33}{rate:>12.3g}")
     for name in report["estimators"]:
         if name in REFERENCES:
-            print(f"{name}: third-party reference, outside the compiled loop ({REFERENCES[name]})")
+            print(f"{name}: third-party reference, outside the compiled loop: {REFERENCES[name]}")
     for what in ("export", "plot"):
         if what in report:
             print(f"wrote {report[what]}")
