@@ -56,7 +56,7 @@ def _canonical(q) -> np.ndarray:
 
 def vqf_attitude(t, gyro, accel) -> np.ndarray:
     """VQF's 6D attitude over a record, (n, 4) sensor-to-world, scalar first."""
-    from vqf import VQF
+    from vqf import VQF  # type: ignore[import-untyped]
 
     gyro = np.ascontiguousarray(gyro, dtype=np.float64)
     accel = np.ascontiguousarray(accel, dtype=np.float64)
@@ -66,7 +66,7 @@ def vqf_attitude(t, gyro, accel) -> np.ndarray:
 
 def madgwick_attitude(t, gyro, accel, gain: float = MADGWICK_GAIN) -> np.ndarray:
     """Madgwick's attitude (IMU mode) over a record, (n, 4) sensor-to-world, scalar first."""
-    from ahrs.filters import Madgwick
+    from ahrs.filters import Madgwick  # type: ignore[import-untyped]
 
     gyro = np.ascontiguousarray(gyro, dtype=np.float64)
     accel = np.ascontiguousarray(accel, dtype=np.float64)
@@ -85,3 +85,21 @@ def run_reference(name: str, t, gyro, accel) -> np.ndarray:
         raise WorkbenchError(f"unknown reference estimator {name!r} "
                              f"(known: {', '.join(REFERENCES)})") from None
     return run(t, gyro, accel)
+
+
+def run_named(name: str, t, gyro, accel, params=None) -> tuple[np.ndarray, float]:
+    """Attitudes (n, 4) of estimator ``name`` — ours (:func:`~.api.run_attitude`, ``params``
+    its overrides, warmed up first: its compiled kernel loaded from the cache) or a reference
+    (at its defaults, ``params`` not applied) — and the seconds the run over the record took."""
+    import time
+
+    from estimators.attitude.api import run_attitude
+
+    if is_reference(name):
+        t0 = time.perf_counter()
+        q = run_reference(name, t, gyro, accel)
+        return q, time.perf_counter() - t0
+    run_attitude(name, t[:200], gyro[:200], accel[:200], params)
+    t0 = time.perf_counter()
+    q, _ = run_attitude(name, t, gyro, accel, params)
+    return q, time.perf_counter() - t0

@@ -146,12 +146,13 @@ def load_imu(path, fmt: str | None = None, *, recover: bool = False):
 def replay_attitude(record, names, params=None, estimates: dict | None = None) -> dict:
     """Run each attitude estimator in ``names`` on ``record``; figures per estimator.
     ``estimates``: a dict that receives each estimator's attitudes ``q`` (n, 4)."""
+    from estimators.attitude.reference import is_reference, run_named
     from workbench.scoring.orientation import orientation_errors
-    from workbench.studies.replay_many import _is_ref, run_estimator
 
     out = {}
     for name in names:  # a third-party reference runs outside the loop, at its own defaults
-        q, seconds = run_estimator(name, record, None if _is_ref(name) else params)
+        q, seconds = run_named(name, record.t, record.gyro, record.accel,
+                               None if is_reference(name) else params)
         figures = {"samples": int(len(record)), "seconds": seconds}
         if record.q_ref is not None:
             figures.update(orientation_errors(q, record.q_ref, record.valid))

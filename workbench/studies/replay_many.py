@@ -14,7 +14,6 @@ first estimator named.
 
 from __future__ import annotations
 
-import time
 from pathlib import Path
 
 import numpy as np
@@ -58,22 +57,6 @@ def trial_name(path: Path) -> str:
     return name
 
 
-def run_estimator(name, record, params=None) -> tuple[np.ndarray, float]:
-    """Attitudes (n, 4) of estimator ``name`` (ours or a reference) over ``record``, and the
-    seconds it took (ours warmed up first: its compiled kernel loaded from the cache)."""
-    from estimators.attitude import run_attitude
-    from estimators.attitude.reference import is_reference, run_reference
-
-    if is_reference(name):
-        t0 = time.perf_counter()
-        q = run_reference(name, record.t, record.gyro, record.accel)
-        return q, time.perf_counter() - t0
-    run_attitude(name, record.t[:200], record.gyro[:200], record.accel[:200], params)
-    t0 = time.perf_counter()
-    q, _ = run_attitude(name, record.t, record.gyro, record.accel, params)
-    return q, time.perf_counter() - t0
-
-
 def score(q, record) -> dict:
     """BROAD's figures of attitudes ``q`` against the record's reference, plus the heading drift
     (``heading_drift_rmse_deg``: the heading RMSE after removing one constant offset)."""
@@ -90,6 +73,7 @@ def benchmark(files, names, params=None, fmt=None, keep_errors: bool = False) ->
     {name: figures}, "winner"}}, "mean": {name: {figure: mean}}, "wins": {name: count}}``;
     with ``keep_errors`` also ``"errors": {trial: (t, {name: inclination error [rad]}, valid)}``
     for the plot."""
+    from estimators.attitude.reference import run_named
     from workbench.scoring.orientation import error_angles, error_quaternion
     from workbench.studies.replay import load_imu
 
@@ -107,7 +91,8 @@ def benchmark(files, names, params=None, fmt=None, keep_errors: bool = False) ->
                                  "against; a benchmark needs one in every recording")
         figs, errs = {}, {}
         for est in names:
-            q, seconds = run_estimator(est, record, None if _is_ref(est) else params)
+            q, seconds = run_named(est, record.t, record.gyro, record.accel,
+                                   None if _is_ref(est) else params)
             fig = score(q, record)
             fig["seconds"] = seconds
             figs[est] = fig
