@@ -72,13 +72,12 @@ def test_references_reproduce_their_published_figures(benchmark):
 
 
 def test_ekf_against_vqf_published(benchmark):
-    """Every trial within 1.3× VQF's published figure, the mean within 4 % of VQF's mean (issue
-    #17 asks for below it: not reached yet, 0.610° at the time of writing)."""
+    """Issue #17's target, against VQF's published figures: the mean of the ten below VQF's,
+    no trial worse than 1.3× VQF's."""
     for trial, (vqf, _) in TRIALS.items():
         assert benchmark[trial]["ekf"] < 1.3 * vqf, trial
     mean = float(np.mean([benchmark[t]["ekf"] for t in TRIALS]))
-    assert mean < 1.04 * VQF_MEAN
-    assert mean < 0.654  # the figure before this filter's rework (issue #17)
+    assert mean < VQF_MEAN
 
 
 # ----------------------------------------------------------------------------------------------

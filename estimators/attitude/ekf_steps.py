@@ -318,8 +318,8 @@ FL_BIAS = 24
 """``fl[9:33]``: eight more channels of the same low-pass (output, two states each) for the bias
 in motion: the world-horizontal rows of ``R`` (6) and of ``R·b`` (2)."""
 FL_SIZE = FL_FORCE + FL_BIAS
-BIAS_MOTION_STD = 0.1 * np.pi / 180.0
-"""The 1σ the bias in motion settles to [rad/s] (VQF's ``biasSigmaMotion``, 0.1°/s): what the
+BIAS_MOTION_STD = 0.05 * np.pi / 180.0
+"""The 1σ the bias in motion settles to [rad/s] (0.05°/s; VQF states 0.1°/s, biasSigmaMotion): what the
 corrections of a low-passed accelerometer tell of it."""
 
 

@@ -187,10 +187,11 @@ def plot_benchmark(report: dict, names, path: Path, title: str) -> Path:
         ax1.bar(x - 0.4 + width * (j + 0.5), vals, width,
                 label=f"{label(e)}: mean {report['mean'][e]['inclination_rmse_deg']:.3f}°")
     ax1.set_xticks(x)
-    ax1.set_xticklabels([t if len(t) <= 28 else t[:27] + "…" for t in tnames], rotation=30,
-                        ha="right", fontsize=8)
-    ax1.set_ylabel("inclination RMSE [deg]")
-    ax1.grid(alpha=0.3, axis="y")
+    ax1.set_xticklabels([t if len(t) <= 36 else t[:35] + "…" for t in tnames], rotation=25,
+                        ha="right", fontsize=7)
+    ax1.set_yscale("log")  # a poor estimator tens of degrees off must not flatten the rest
+    ax1.set_ylabel("inclination RMSE [deg] (log)")
+    ax1.grid(alpha=0.3, axis="y", which="both")
     ax1.legend(fontsize=8, loc="upper left")
     ax1.set_title("per recording († third-party reference, run outside the compiled loop)",
                   fontsize=10)
