@@ -221,6 +221,14 @@ def _bias_at_rest(q, b, P, R, S, PH, K, dx, fl, alp, wx, wy, wz, dt, gain, g, c)
     return min(max(g, 0.98 * c.g_nom), 1.02 * c.g_nom)
 
 
+FL_FORCE = 9
+"""``fl[0:9]``: the low-passed world-frame force (output, two states); then :data:`FL_BIAS`."""
+FL_BIAS = 24
+"""``fl[9:33]``: eight more channels of the same low-pass (output, two states each) for the bias
+in motion: the world-horizontal rows of ``R`` (6) and of ``R·b`` (2)."""
+FL_COEF = FL_FORCE + FL_BIAS
+"""``fl[33:37]``: the step and the coefficients of the low-pass at it (:func:`_coeffs`)."""
+FL_SIZE = FL_COEF + 4
 @njit(cache=True, inline="always")
 def _butter2(tau, dt):
     """Coefficients ``(b0, a1, a2)`` of the second-order Butterworth low-pass of time constant
@@ -232,6 +240,17 @@ def _butter2(tau, dt):
     d = cc * cc + np.sqrt(2.0) * cc + 1.0
     b0 = cc * cc / d
     return b0, 2.0 * (cc * cc - 1.0) / d, (1.0 - np.sqrt(2.0) * cc + cc * cc) / d
+
+
+@njit(cache=True, inline="always")
+def _coeffs(fl, dt, c):
+    """:func:`_butter2` for ``accel_lp_tau`` at ``dt``, kept in ``fl[FL_COEF:FL_COEF + 4]``
+    (``dt, b0, a1, a2``) and recomputed only when the step changes."""
+    o = FL_COEF
+    if fl[o] != dt:
+        fl[o] = dt
+        fl[o + 1], fl[o + 2], fl[o + 3] = _butter2(c.lp_tau, dt)
+    return fl[o + 1], fl[o + 2], fl[o + 3]
 
 
 @njit(cache=True, inline="always")
@@ -265,11 +284,11 @@ def _tilt_innovation(a0, a1, a2, elapsed, R, fl, dt, lowpass, c):
             for i in range(3):
                 fi = R[i, 0] * a0 + R[i, 1] * a1 + R[i, 2] * a2
                 fl[i] += c_mean * (fi - fl[i])
-            b0, _, a2c = _butter2(c.lp_tau, dt)
+            b0, _, a2c = _coeffs(fl, dt, c)
             _prime(fl, b0, a2c)
             c_lp = max(c_lp, c_mean)
         else:
-            b0, a1c, a2c = _butter2(c.lp_tau, dt)
+            b0, a1c, a2c = _coeffs(fl, dt, c)
             # y = b0·x + s1;  s1 ← 2·b0·x − a1·y + s2;  s2 ← b0·x − a2·y
             for i in range(3):
                 fi = R[i, 0] * a0 + R[i, 1] * a1 + R[i, 2] * a2
@@ -281,7 +300,7 @@ def _tilt_innovation(a0, a1, a2, elapsed, R, fl, dt, lowpass, c):
         for i in range(3):
             fl[i] = R[i, 0] * a0 + R[i, 1] * a1 + R[i, 2] * a2
         if c.lp_tau > 0.0:
-            b0, _, a2c = _butter2(c.lp_tau, dt)
+            b0, _, a2c = _coeffs(fl, dt, c)
             _prime(fl, b0, a2c)
     fn = np.sqrt(fl[0] * fl[0] + fl[1] * fl[1] + fl[2] * fl[2])
     v0, v1, v2 = fl[0] / fn, fl[1] / fn, fl[2] / fn
@@ -312,24 +331,17 @@ def _accel_noise(an, fl, g, dt, c_lp, rest, peak, c):
     return rc, peak
 
 
-FL_FORCE = 9
-"""``fl[0:9]``: the low-passed world-frame force (output, two states); then :data:`FL_BIAS`."""
-FL_BIAS = 24
-"""``fl[9:33]``: eight more channels of the same low-pass (output, two states each) for the bias
-in motion: the world-horizontal rows of ``R`` (6) and of ``R·b`` (2)."""
-FL_SIZE = FL_FORCE + FL_BIAS
 BIAS_MOTION_STD = 0.05 * np.pi / 180.0
 """The 1σ the bias in motion settles to [rad/s] (0.05°/s; VQF states 0.1°/s, biasSigmaMotion): what the
 corrections of a low-passed accelerometer tell of it."""
 
 
 @njit(cache=True, inline="always")
-def _bias_channels(R, b, k):
-    """Input ``k`` of the bias channels: ``R[0, :]``, ``R[1, :]``, then ``(R·b)_x, (R·b)_y``."""
-    if k < 6:
-        return R[k // 3, k % 3]
-    i = k - 6
-    return R[i, 0] * b[0] + R[i, 1] * b[1] + R[i, 2] * b[2]
+def _bias_inputs(R, b):
+    """The inputs of the bias channels: ``R[0, :]``, ``R[1, :]``, ``(R·b)_x``, ``(R·b)_y``."""
+    return (R[0, 0], R[0, 1], R[0, 2], R[1, 0], R[1, 1], R[1, 2],
+            R[0, 0] * b[0] + R[0, 1] * b[1] + R[0, 2] * b[2],
+            R[1, 0] * b[0] + R[1, 1] * b[1] + R[1, 2] * b[2])
 
 
 @njit(cache=True, inline="always")
@@ -337,13 +349,13 @@ def _prime_bias(fl, R, b, dt, c):
     """Out of motion (or while the force's low-pass fills) the bias channels follow their
     inputs, at their steady state."""
     if c.lp_tau > 0.0 and c.bias_motion_tau > 0.0:
-        b0, _, a2c = _butter2(c.lp_tau, dt)
+        b0, _, a2c = _coeffs(fl, dt, c)
+        x = _bias_inputs(R, b)
         for k in range(8):
             o = FL_FORCE + 3 * k
-            v = _bias_channels(R, b, k)
-            fl[o] = v
-            fl[o + 1] = v * (1.0 - b0)
-            fl[o + 2] = v * (b0 - a2c)
+            fl[o] = x[k]
+            fl[o + 1] = x[k] * (1.0 - b0)
+            fl[o + 2] = x[k] * (b0 - a2c)
 
 
 @njit(cache=True, inline="always")
@@ -359,24 +371,24 @@ def _bias_in_motion(b, P, R, dx, fl, dt, c):
     as on the force, so the filter's lag is in the model, and ``m`` does not depend on ``b̂``:
     the loop through it cannot ring. ``b̂`` follows by least-mean-squares steps of time
     constant ``bias_motion_tau``, clipped to ``gyro_bias_max``."""
-    b0, a1c, a2c = _butter2(c.lp_tau, dt)
+    b0, a1c, a2c = _coeffs(fl, dt, c)
+    x = _bias_inputs(R, b)
     for k in range(8):
         o = FL_FORCE + 3 * k
-        x = _bias_channels(R, b, k)
-        y = b0 * x + fl[o + 1]
-        fl[o + 1] = 2.0 * b0 * x - a1c * y + fl[o + 2]
-        fl[o + 2] = b0 * x - a2c * y
+        y = b0 * x[k] + fl[o + 1]
+        fl[o + 1] = 2.0 * b0 * x[k] - a1c * y + fl[o + 2]
+        fl[o + 2] = b0 * x[k] - a2c * y
         fl[o] = y
     mu = dt / c.bias_motion_tau
-    e = np.empty(2)
-    for i in range(2):
-        lr = FL_FORCE + 9 * i  # LP(R)[i, :] at fl[lr], fl[lr + 3], fl[lr + 6]
-        pred = fl[lr] * b[0] + fl[lr + 3] * b[1] + fl[lr + 6] * b[2]
-        m = -dx[i] / dt + fl[FL_FORCE + 18 + 3 * i]
-        e[i] = m - pred
+    # LP(R)[i, :] at fl[FL_FORCE + 9i + 3j], LP(R·b̂)_i at fl[FL_FORCE + 18 + 3i]
+    o = FL_FORCE
+    e0 = (-dx[0] / dt + fl[o + 18]
+          - (fl[o] * b[0] + fl[o + 3] * b[1] + fl[o + 6] * b[2]))
+    e1 = (-dx[1] / dt + fl[o + 21]
+          - (fl[o + 9] * b[0] + fl[o + 12] * b[1] + fl[o + 15] * b[2]))
     for j in range(3):
         h0, h1 = fl[FL_FORCE + 3 * j], fl[FL_FORCE + 9 + 3 * j]
-        b[j] = min(max(b[j] + mu * (h0 * e[0] + h1 * e[1]), -c.bias_max), c.bias_max)
+        b[j] = min(max(b[j] + mu * (h0 * e0 + h1 * e1), -c.bias_max), c.bias_max)
         # its uncertainty: the axis's bias variance relaxes towards BIAS_MOTION_STD² as fast
         # as the axis is seen (h² = how horizontal it is), never growing here (a congruence
         # on row and column j of P: it stays positive)

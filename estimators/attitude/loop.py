@@ -124,7 +124,7 @@ def _spec(n_params: int, **state) -> Spec:
 
 
 EKF_SPEC = _spec(len(PARAMS["attitude-ekf"]().array()), q=4, b=3, P=36, R=9, M=9, MC=9, T1=9,
-                 PH=18, K=18, Sm=9, dx=6, glp=3, alp=3, fl=33, carry=5)
+                 PH=18, K=18, Sm=9, dx=6, glp=3, alp=3, fl=37, carry=5)
 MAHONY_SPEC = _spec(len(PARAMS["mahony"]().array()), q=4, R=9, bi=3, aligned=1)
 TILT_SPEC = _spec(len(PARAMS["tilt-complementary"]().array()), e=4)
 P, S, I = EKF_SPEC.P, EKF_SPEC.S, EKF_SPEC.I  # the common fields, the same in all three
@@ -478,7 +478,7 @@ def ekf_loop_step(f, i, s, bus, k):
     K = s[SE.K:SE.K + 18].reshape((6, 3))
     Sm = s[SE.Sm:SE.Sm + 9].reshape((3, 3))
     dx, glp, alp, fl = (s[SE.dx:SE.dx + 6], s[SE.glp:SE.glp + 3], s[SE.alp:SE.alp + 3],
-                        s[SE.fl:SE.fl + 33])
+                        s[SE.fl:SE.fl + 37])
     cr = SE.carry
     if start:
         n0 = _start_rows(f, s, T, A, A0, rows)
