@@ -2,7 +2,8 @@
 
 - The fast path's steps against readable textbook formulas (numpy, written out here): the
   second-order Butterworth against scipy's design, the prediction against F P Fᵀ + Q, the tilt
-  update (full and attitude-only) against the Joseph form.
+  update (full and attitude-only) against the Joseph form, the bias in motion against scipy's
+  ``lfilter`` and a least-mean-squares step.
 - The benchmark: the third-party references (VQF, Madgwick) reproduce their published figures
   on the shipped trials (so the harness and the metric are BROAD's), and attitude-ekf is held to
   bounds taken from VQF's published figures — never to its own output.
@@ -175,3 +176,47 @@ def test_steady_level_turn_is_not_taken_for_bias():
     err = np.degrees(np.abs(np.angle(np.exp(1j * (yaw - yaw_true)))))
     assert err[-1] < 0.5
     assert np.max(np.abs(res.bias[:, 2])) < 1e-3
+
+
+def test_bias_in_motion_matches_reference():
+    """:func:`_bias_in_motion` over a sequence against a readable version: scipy's ``lfilter``
+    (the Butterworth of scipy's design, started at the steady state of the first input) on the
+    rows of ``R`` and on ``R·b̂``, then the least-mean-squares step on the horizontal rows."""
+    from scipy.signal import lfilter, lfilter_zi
+
+    from estimators.attitude.ekf_steps import FL_SIZE, _bias_in_motion, _prime_bias
+
+    rng = np.random.default_rng(4)
+    p = EkfParams()
+    c = _constants(p.array())
+    dt, n = 0.005, 400
+    w = rng.normal(size=3)
+    rots = [Rotation.from_rotvec(w * dt * k + 0.3 * np.sin(0.02 * k + np.arange(3)))
+            for k in range(n)]
+    dxs = rng.normal(size=(n, 2)) * 1e-5
+    b, P = np.array([1e-3, -2e-3, 5e-4]), np.diag([1e-4, 1e-4, 1e-4, 1e-4, 1e-4, 1e-4])
+    fl = np.zeros(FL_SIZE)
+    _prime_bias(fl, rots[0].as_matrix(), b, dt, c)
+    fc = np.sqrt(2.0) / (2.0 * np.pi * p.accel_lp_tau)
+    bb, aa = butter(2, fc, fs=1.0 / dt)
+    zi = lfilter_zi(bb, aa)
+    b_ref = b.copy()
+    states = None
+    for k in range(1, n):
+        R = rots[k].as_matrix()
+        dx = np.array([dxs[k, 0], dxs[k, 1], 0.0, 0.0, 0.0, 0.0])
+        _bias_in_motion(b, P, R, dx, fl, dt, c)
+        x = np.r_[R[0], R[1], R[0] @ b_ref, R[1] @ b_ref]
+        if states is None:
+            x0 = np.r_[rots[0].as_matrix()[0], rots[0].as_matrix()[1],
+                       rots[0].as_matrix()[0] @ b_ref, rots[0].as_matrix()[1] @ b_ref]
+            states = [zi * v for v in x0]
+        y = np.empty(8)
+        for i in range(8):
+            out, states[i] = lfilter(bb, aa, [x[i]], zi=states[i])
+            y[i] = out[0]
+        LR = y[:6].reshape(2, 3)
+        e = -dxs[k] / dt + y[6:] - LR @ b_ref
+        b_ref = np.clip(b_ref + dt / p.gyro_bias_motion_tau * LR.T @ e, -p.gyro_bias_max,
+                        p.gyro_bias_max)
+        np.testing.assert_allclose(b, b_ref, rtol=1e-9, atol=1e-15)
