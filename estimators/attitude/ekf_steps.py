@@ -337,6 +337,15 @@ corrections of a low-passed accelerometer tell of it."""
 
 
 @njit(cache=True, inline="always")
+def _lp_step(fl, o, x, b0, a1, a2):
+    """One step of the low-pass on channel ``fl[o:o + 3]`` (output, two states), input ``x``."""
+    y = b0 * x + fl[o + 1]
+    fl[o + 1] = 2.0 * b0 * x - a1 * y + fl[o + 2]
+    fl[o + 2] = b0 * x - a2 * y
+    fl[o] = y
+
+
+@njit(cache=True, inline="always")
 def _bias_inputs(R, b):
     """The inputs of the bias channels: ``R[0, :]``, ``R[1, :]``, ``(R·b)_x``, ``(R·b)_y``."""
     return (R[0, 0], R[0, 1], R[0, 2], R[1, 0], R[1, 1], R[1, 2],
@@ -372,16 +381,17 @@ def _bias_in_motion(b, P, R, dx, fl, dt, c):
     the loop through it cannot ring. ``b̂`` follows by least-mean-squares steps of time
     constant ``bias_motion_tau``, clipped to ``gyro_bias_max``."""
     b0, a1c, a2c = _coeffs(fl, dt, c)
-    x = _bias_inputs(R, b)
-    for k in range(8):
-        o = FL_FORCE + 3 * k
-        y = b0 * x[k] + fl[o + 1]
-        fl[o + 1] = 2.0 * b0 * x[k] - a1c * y + fl[o + 2]
-        fl[o + 2] = b0 * x[k] - a2c * y
-        fl[o] = y
+    o = FL_FORCE
+    _lp_step(fl, o, R[0, 0], b0, a1c, a2c)
+    _lp_step(fl, o + 3, R[0, 1], b0, a1c, a2c)
+    _lp_step(fl, o + 6, R[0, 2], b0, a1c, a2c)
+    _lp_step(fl, o + 9, R[1, 0], b0, a1c, a2c)
+    _lp_step(fl, o + 12, R[1, 1], b0, a1c, a2c)
+    _lp_step(fl, o + 15, R[1, 2], b0, a1c, a2c)
+    _lp_step(fl, o + 18, R[0, 0] * b[0] + R[0, 1] * b[1] + R[0, 2] * b[2], b0, a1c, a2c)
+    _lp_step(fl, o + 21, R[1, 0] * b[0] + R[1, 1] * b[1] + R[1, 2] * b[2], b0, a1c, a2c)
     mu = dt / c.bias_motion_tau
     # LP(R)[i, :] at fl[FL_FORCE + 9i + 3j], LP(R·b̂)_i at fl[FL_FORCE + 18 + 3i]
-    o = FL_FORCE
     e0 = (-dx[0] / dt + fl[o + 18]
           - (fl[o] * b[0] + fl[o + 3] * b[1] + fl[o + 6] * b[2]))
     e1 = (-dx[1] / dt + fl[o + 21]
@@ -488,12 +498,16 @@ def _tilt_update(q, b, P, PH, K, dx, fl, y0, y1, r, bias_max, tilt_only):
             K[i, 1] = PH[i, 0] * i01 + PH[i, 1] * i11
         dx[i] = K[i, 0] * y0 + K[i, 1] * y1
     if tilt_only:
+        # K·S − PH in the third column of the scratch (the gain's rows past 3 are 0, and for
+        # the attitude rows K·S = PH: the update is P − K·PHᵀ − PH·Kᵀ + K·S·Kᵀ =
+        # P − K·PHᵀ − (PH − K·S)·Kᵀ)
+        for i in range(6):
+            PH[i, 2] = PH[i, 0] - (K[i, 0] * s00 + K[i, 1] * s01)
+            K[i, 2] = PH[i, 1] - (K[i, 0] * s01 + K[i, 1] * s11)
         for i in range(6):
             for j in range(i, 6):
-                ks0 = K[i, 0] * s00 + K[i, 1] * s01
-                ks1 = K[i, 0] * s01 + K[i, 1] * s11
-                v = (P[i, j] - K[i, 0] * PH[j, 0] - K[i, 1] * PH[j, 1] - PH[i, 0] * K[j, 0]
-                     - PH[i, 1] * K[j, 1] + ks0 * K[j, 0] + ks1 * K[j, 1])
+                v = (P[i, j] - K[i, 0] * PH[j, 0] - K[i, 1] * PH[j, 1]
+                     - PH[i, 2] * K[j, 0] - K[i, 2] * K[j, 1])
                 P[i, j] = v
                 P[j, i] = v
     else:
