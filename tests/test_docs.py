@@ -133,6 +133,7 @@ def fresh_directory(tmp: Path) -> Path:
     shutil.copytree(ROOT / "docs" / "examples", tmp / "docs" / "examples")
     (tmp / RECORDING).parent.mkdir(parents=True)
     (tmp / RECORDING).symlink_to(ROOT / RECORDING)
+    (tmp / RECORDING).parent.joinpath("broad-dev").symlink_to(ROOT / RECORDING.parent / "broad-dev")
     (tmp / "logs").mkdir()
     (tmp / ".venv").symlink_to(Path(sys.prefix))
     return tmp
