@@ -109,3 +109,21 @@ def test_single_file_replay_runs_the_references(capsys):
                  gain=0.033).Q
     assert fig["inclination_rmse_deg"] == pytest.approx(_inclination_rmse(q, rec), rel=1e-9)
     assert fig["inclination_rmse_deg"] == pytest.approx(0.549, abs=0.0015)  # published
+
+
+def test_compare_estimators_runs_a_reference_beside_the_loop(tmp_path, capsys):
+    """``--reference vqf`` on a scenario's base IMU: the same samples as the loop's estimators
+    (the IMU at the reference point, so no lever-arm acceleration), VQF called on them directly
+    gives the same attitudes, scored the same way."""
+    root = Path(__file__).resolve().parents[1]
+    assert main(["compare-estimators", str(root / "scenarios" / "mast_imu.toml"),
+                 "--set", "duration_s=8", "--set", "sensors.imu_accel.lever_arm_m=[0.0,0.0,0.0]",
+                 "--estimator", "ekf", "--reference", "vqf", "--json",
+                 "--plot", str(tmp_path / "c.png")]) == 0
+    figs = json.loads(capsys.readouterr().out)["estimators"]
+    assert set(figs) == {"ekf", "vqf"}
+    assert figs["vqf"]["inclination_rmse_deg"]["mean"] < 1.0  # a ship's roll, IMU at the pivot
+    assert figs["vqf"]["samples"]["mean"] > 0
+    assert main(["compare-estimators", str(root / "scenarios" / "mast_imu.toml"),
+                 "--reference", "vqff"]) == 2
+    assert "'vqff'" in capsys.readouterr().err
