@@ -30,6 +30,11 @@ class EkfParams:
     gyro_bias_rw: float = 1e-5
     #: initial gyro bias uncertainty, 1σ [rad/s] (factory-trimmed zero-rate offset)
     gyro_bias_init: float = 0.5 * DEG
+    #: in motion the bias follows the attitude corrections of the low-passed accelerometer
+    #: (a least-mean-squares fit with the low-pass's lag in its model, as VQF's) with this time
+    #: constant [s] (0 = off): eight times the low-pass's, so it averages over many of the
+    #: motion's turns
+    gyro_bias_motion_tau: float = 20.0
     #: the bias estimate is clipped to ±this per axis [rad/s]
     gyro_bias_max: float = 5.0 * DEG
     #: gyro scale-factor + misalignment error, 1σ [-] (datasheets ±0.5–3 %)
@@ -38,19 +43,25 @@ class EkfParams:
     gyro_scale_tau: float = 1.0
     #: accelerometer white noise [m/s²/√Hz] (300 µg/√Hz)
     accel_noise: float = 300e-6 * G0
-    #: low-pass time constant of the world-frame specific force in motion [s] (0 = off)
-    accel_lp_tau: float = 2.0
-    #: non-gravity acceleration always allowed for in motion, 1σ [m/s²]
-    accel_motion: float = 0.3
-    #: correlation time of non-gravity accelerations (turns them into a noise density) [s]
-    accel_dist_tau: float = 0.25
+    #: time constant of the second-order Butterworth low-pass of the world-frame specific force
+    #: in motion [s] (0 = off; cut-off √2/(2πτ), VQF's convention): a motion's accelerations
+    #: integrate to a bounded velocity and average out over a few seconds, the gyro's drift
+    #: (≲ 0.01°/s after rest) does not grow over them
+    accel_lp_tau: float = 2.5
+    #: non-gravity acceleration always allowed for in motion after the low-pass, 1σ [m/s²]
+    #: (what is left of a hand-held motion's acceleration past a 2.5 s Butterworth: a few cm/s²)
+    accel_motion: float = 0.03
+    #: correlation time of the non-gravity accelerations the peak detector sees (turns them into
+    #: a noise density) [s]: impacts, vibration and its aliases, tens of ms
+    accel_dist_tau: float = 0.05
     #: decay time of the disturbance peak detector [s]
     accel_dist_hold: float = 1.0
     #: share of the raw ``| |a| − g |`` excess counted as disturbance when low-passing [-]
     #: (the low-pass averages the rest of it out)
     accel_raw_weight: float = 0.2
-    #: soft gate on the normalised accelerometer innovation (χ², 2 dof; 13.8 = 99.9 %)
-    gate_chi2: float = 13.8
+    #: soft gate on the normalised accelerometer innovation (χ², 2 dof; 5.99 = 95 %): with the
+    #: low-pass in front, an innovation this far out is a sustained acceleration, not noise
+    gate_chi2: float = 5.99
     #: innovations outside the gate for this long mean the filter is off, not disturbed: its
     #: tilt covariance is widened until they pass [s]
     recover_time: float = 5.0
@@ -101,15 +112,16 @@ class EkfParams:
         return np.array([float(v) for v in astuple(self)], dtype=np.float64)
 
 
-_EKF_FIELDS = ("gyro_noise", "gyro_bias_rw", "gyro_bias_init", "gyro_bias_max",
+_EKF_FIELDS = ("gyro_noise", "gyro_bias_rw", "gyro_bias_init", "gyro_bias_motion_tau",
+               "gyro_bias_max",
                "gyro_scale_error", "gyro_scale_tau", "accel_noise", "accel_lp_tau", "accel_motion",
                "accel_dist_tau", "accel_dist_hold", "accel_raw_weight", "gate_chi2",
                "recover_time", "rest_gyro_th", "rest_accel_th", "rest_norm_th", "rest_min_time",
                "rest_lp_tau", "rest_rate_floor", "init_time", "init_tilt_std", "init_heading_std",
                "heading_noise", "gravity", "reject_disturbances", "rest_detection", "heading_tilt")
 # indices into EkfParams.array(), compile-time constants for the kernel
-(_GYRO_NOISE, _GYRO_BIAS_RW, _GYRO_BIAS_INIT, _GYRO_BIAS_MAX, _GYRO_SCALE_ERROR, _GYRO_SCALE_TAU,
- _ACCEL_NOISE, _ACCEL_LP_TAU, _ACCEL_MOTION, _ACCEL_DIST_TAU, _ACCEL_DIST_HOLD, _ACCEL_RAW_WEIGHT,
+(_GYRO_NOISE, _GYRO_BIAS_RW, _GYRO_BIAS_INIT, _BIAS_MOTION_TAU, _GYRO_BIAS_MAX, _GYRO_SCALE_ERROR,
+ _GYRO_SCALE_TAU, _ACCEL_NOISE, _ACCEL_LP_TAU, _ACCEL_MOTION, _ACCEL_DIST_TAU, _ACCEL_DIST_HOLD, _ACCEL_RAW_WEIGHT,
  _GATE_CHI2, _RECOVER_TIME, _REST_GYRO_TH, _REST_ACCEL_TH, _REST_NORM_TH, _REST_MIN_TIME,
  _REST_LP_TAU, _REST_RATE_FLOOR, _INIT_TIME, _INIT_TILT_STD, _INIT_HEADING_STD, _HEADING_NOISE,
  _GRAVITY, _REJECT, _REST, _HEADING_TILT) = range(len(_EKF_FIELDS))
