@@ -191,6 +191,11 @@ def field_unit(log, topic: str, name: str) -> str:
     declared = getattr(log, "units", {}).get(topic)
     if declared is not None:
         return declared.get(name, "")
+    return _legacy_unit(topic, name)
+
+
+def _legacy_unit(topic: str, name: str) -> str:
+    """A standard topic's unit for a field, by its prefix (:data:`_LEGACY_UNITS`)."""
     return next((u for prefix, u in _LEGACY_UNITS.get(topic, {}).items() if name.startswith(prefix)), "")
 
 
@@ -212,19 +217,19 @@ def _signal_path(root: str, topic: str, field: str, unit: str = "") -> str:
 
 def _standard_path(root: str, topic: str, field: str) -> str:
     """The entity of a standard topic's field, whose unit the layout knows."""
-    return _signal_path(root, topic, field, next(
-        (u for prefix, u in _LEGACY_UNITS.get(topic, {}).items() if field.startswith(prefix)), ""))
+    return _signal_path(root, topic, field, _legacy_unit(topic, field))
 
 
 class Sent:
     """What :func:`_send_signals` sent: entity paths by topic, the unit each is drawn in, the
-    flags (unit ``0/1``: the terminal's decisions) in lane order."""
+    components' flags (unit ``0/1``: the terminal's decisions) and, from :func:`_send_lanes`,
+    their lanes, top lane first."""
 
     def __init__(self):
         self.by_topic: dict[str, list[str]] = {}
         self.unit: dict[str, str] = {}
-        self.flags: list[tuple] = []  # (root, topic, field, name, time, values); after _send_lanes
-        # (lane entity, legend name, time, values), top lane first
+        self.flags: list[tuple] = []  # (root, topic, field, legend name, time, values)
+        self.lanes: list[str] = []  # the lane entities, top lane first
 
 
 def _send_signals(rec, rr, log, root: str, tag: str, sent: Sent) -> None:
@@ -252,7 +257,8 @@ def _send_signals(rec, rr, log, root: str, tag: str, sent: Sent) -> None:
             sent.unit[path] = label
             if topic not in _PLOTTED:
                 rec.log(path, rr.SeriesLines(names=[tag + field]), static=True)
-            if unit == FLAG and topic != "/pointing":  # /pointing's transmit repeats the monitor's
+            if unit == FLAG and topic not in _PLOTTED:  # the components' decisions (the standard
+                # /pointing's transmit is the monitor's, repeated)
                 sent.flags.append((root, topic, field, f"{tag}{field} ({topic})", time, values))
 
 
@@ -269,7 +275,6 @@ def _send_lanes(rec, rr, sent: Sent) -> None:
     """The flags as the lanes of the decisions panel, the most telling on top; entities and
     legend names are numbered from the top lane down (the legend sorts by entity path)."""
     order = sorted(range(len(sent.flags)), key=lambda k: (_lane_rank(sent.flags[k][2]), k))
-    lanes = []
     for rank, k in enumerate(order):
         root, topic, field, name, time, values = sent.flags[k]
         where = f"{root}/decisions/{rank + 1:02d}_{_safe(field)}"  # unique by its number
@@ -278,8 +283,7 @@ def _send_lanes(rec, rr, sent: Sent) -> None:
             scalars=lane + LANE_HEIGHT * (np.asarray(values, dtype=np.float64) > 0.5)), strict=True)
         rec.log(where, rr.SeriesLines(names=[f"{rank + 1} {name}"], widths=[2.0],
                                       colors=[_RUN_RGB[rank % len(_RUN_RGB)]]), static=True)
-        lanes.append((where, name, time, values))
-    sent.flags = lanes
+        sent.lanes.append(where)
 
 
 LANE_HEIGHT = 0.7
@@ -442,12 +446,12 @@ def blueprint(roots, sent: Sent | None = None, scene_roots=None, tracking=(None,
     rows = [pointing, joints, rrb.Horizontal(torque, attitude)]
     shares = [1.2, 1.0, 1.0]
     level = rf_panels(sent)
-    if sent.flags:
+    if sent.lanes:
         rows.insert(1, _series("terminal decisions (one lane per flag: low 0, high 1)",
-                               [lane[0] for lane in sent.flags], "", axis_y=rrb.ScalarAxis(
-                                   range=(-0.15, len(sent.flags) - 1 + LANE_HEIGHT + 0.15)),
+                               sent.lanes, "", axis_y=rrb.ScalarAxis(
+                                   range=(-0.15, len(sent.lanes) - 1 + LANE_HEIGHT + 0.15)),
                                legend="RightTop"))
-        shares.insert(1, 0.45 + 0.12 * len(sent.flags))
+        shares.insert(1, 0.45 + 0.12 * len(sent.lanes))
     if level:
         rows.insert(1, _series("RF: C/N0", level, "dB-Hz"))
         shares.insert(1, 0.8)

@@ -210,8 +210,7 @@ def _check_transmission(table, params, dt, plant_hz) -> None:
         A, _ = linear_system(table, a, params[a, P_B])
         z = np.linalg.eigvals(A) * dt
         z = z[np.abs(z) > 1e-6]  # the rigid-body modes (a double zero, split by round-off)
-        growth = np.abs(1 + z + z**2 / 2 + z**3 / 6 + z**4 / 24)
-        if z.size and np.max(growth) > 1.0:
+        if z.size and np.max(_rk4_amplification(z)) > 1.0:
             fastest = float(np.max(np.abs(z)) / dt)
             warnings.warn(StabilityWarning(
                 f"rates.plant_hz = {plant_hz:g}: the step {dt:g} s is outside RK4's stability "
@@ -219,6 +218,11 @@ def _check_transmission(table, params, dt, plant_hz) -> None:
                 f"1/s, {fastest / (2 * math.pi):.4g} Hz); use plant_hz >= "
                 f"{math.ceil(fastest / 2.5):d} or a softer antenna.transmission"), stacklevel=3)
             return
+
+
+def _rk4_amplification(z) -> np.ndarray:
+    """|R(z)| of one classical RK4 step for the eigenvalues ``z = λ·dt`` (> 1: the step grows)."""
+    return np.abs(1 + z + z**2 / 2 + z**3 / 6 + z**4 / 24)
 
 
 def _check_stops(table, params, dt, plant_hz) -> None:
@@ -233,8 +237,7 @@ def _check_stops(table, params, dt, plant_hz) -> None:
         if table[a, L_STOP] == 0.0:
             continue
         z = np.roots([params[a, P_J], params[a, P_B] + table[a, L_C], table[a, L_K]]) * dt
-        growth = np.abs(1 + z + z**2 / 2 + z**3 / 6 + z**4 / 24)
-        if np.max(growth) > 1.0:
+        if np.max(_rk4_amplification(z)) > 1.0:
             fastest = float(np.max(np.abs(z)) / dt)
             warnings.warn(StabilityWarning(
                 f"rates.plant_hz = {plant_hz:g}: the step {dt:g} s is outside RK4's stability "

@@ -417,8 +417,6 @@ def _next_chunk(f, start: int, size: int) -> int | None:
 def _summary_declarations(f, size: int):
     """``(schemas, channels)`` by id from the file's summary section, when its footer and
     records are intact; empty otherwise."""
-    from mcap.records import Channel, Schema
-
     schemas: dict = {}
     channels: dict = {}
     if size < len(MAGIC) * 2 + _FOOTER_SIZE:
@@ -433,21 +431,8 @@ def _summary_declarations(f, size: int):
     if not len(MAGIC) < start < end:
         return schemas, channels
     f.seek(start)
-    data = f.read(end - start)
-    pos = 0
-    try:
-        while pos + 9 <= len(data):
-            opcode, length = struct.unpack_from("<BQ", data, pos)
-            if pos + 9 + length > len(data):
-                break
-            body = data[pos + 9:pos + 9 + length]
-            if opcode == 0x03:
-                schema = _parse(Schema, body)
-                schemas[schema.id] = schema
-            elif opcode == 0x04:
-                channel = _parse(Channel, body)
-                channels[channel.id] = channel
-            pos += 9 + length
+    try:  # the summary's records parse as a chunk's do (it holds no messages)
+        _inner(f.read(end - start), schemas, channels, {}, partial=True)
     except _Bad:
         pass
     return schemas, channels
