@@ -363,3 +363,17 @@ def test_estimator_input_errors():
 def test_bench_attitude_runs():
     # a smoke test: speed is measured by `workbench bench`, never asserted in a test
     assert bench_attitude("attitude-ekf", n=2000, repeats=1) > 0
+
+
+def test_qexp_series_matches_sine_and_cosine():
+    """The small-angle branch of ``_qexp`` against numpy's sine and cosine of the half angle, on
+    both sides of its switch-over and down to a gyro step's 10⁻⁸ rad."""
+    from estimators.attitude.quaternion import SERIES_ANGLE, _qexp
+
+    rng = np.random.default_rng(3)
+    for angle in np.concatenate([np.geomspace(1e-12, 0.05, 400), [SERIES_ANGLE * (1 - 1e-12)]]):
+        axis = rng.standard_normal(3)
+        v = angle * axis / np.linalg.norm(axis)
+        a = np.linalg.norm(v)
+        ref = np.concatenate([[np.cos(a / 2)], np.sin(a / 2) / a * v])
+        np.testing.assert_allclose(_qexp(*v), ref, rtol=4e-16, atol=1e-300)

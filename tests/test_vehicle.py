@@ -315,3 +315,35 @@ def test_the_plant_step_grid_is_the_motion_at_those_times_and_chunking_free(tmp_
                         strict=True)
             for whole, (a, b) in zip(grid, parts, strict=True):
                 np.testing.assert_array_equal(np.concatenate([a, b]), whole, err_msg=name)
+
+
+@pytest.mark.parametrize("profile", ["ship", "land"])
+def test_rows_one_pass_equals_the_grid_and_body_rates(profile):
+    """``WaveMotion.rows`` (one pass) gives the bits of the generic path — the grid samples
+    packed with :func:`body_rates` — and the trigonometry is libm's of the same angles."""
+    from workbench.models.vehicle import (ROW_ALPHA, ROW_MEAN_ALPHA, ROW_OMEGA, ROW_RPY,
+                                          ROW_TRIG, ROW_WIDTH, VehicleMotion, body_rates)
+
+    cfg = {"profile": profile, "speed_m_s": 9.0}
+    motion = vh.build(cfg, np.random.default_rng(4))
+    k0, n, dt = 3000, 2500, 1e-3
+    fused, generic = np.full((n, ROW_WIDTH), np.nan), np.full((n, ROW_WIDTH), np.nan)
+    motion.rows(k0, n, dt, fused)
+    VehicleMotion.rows(motion, k0, n, dt, generic)
+    assert np.array_equal(fused, generic)
+    rpy, rate, acc = motion.evaluate_grid(k0, n + 1, dt)[:3]
+    w, a = zip(*(body_rates(*rpy[j, :2], *rate[j], *acc[j]) for j in (0, 1, n - 1, n)))
+    np.testing.assert_array_equal(fused[[0, 1, n - 1], ROW_OMEGA:ROW_OMEGA + 3],
+                                  np.array(w)[:3])
+    np.testing.assert_array_equal(fused[0, ROW_ALPHA:ROW_ALPHA + 3], a[0])
+    np.testing.assert_allclose(fused[n - 1, ROW_MEAN_ALPHA:ROW_MEAN_ALPHA + 3],
+                               (np.array(w[3]) - np.array(w[2])) / dt, rtol=0, atol=0)
+    r = fused[:, ROW_RPY:ROW_RPY + 3]
+    trig = fused[:, ROW_TRIG:ROW_TRIG + 6]
+    np.testing.assert_allclose(trig[:, 0::2], np.sin(r), rtol=0, atol=1e-15)
+    np.testing.assert_allclose(trig[:, 1::2], np.cos(r), rtol=0, atol=1e-15)
+    # chunked: the same rows
+    part = np.empty((n, ROW_WIDTH))
+    motion.rows(k0, 1000, dt, part[:1000])
+    motion.rows(k0 + 1000, n - 1000, dt, part[1000:])
+    assert np.array_equal(part, fused)

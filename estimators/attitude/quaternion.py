@@ -12,6 +12,10 @@ from numba import njit
 import workbench._numba_cache  # noqa: F401  (the one cache mechanism, before any @njit)
 
 
+SERIES_ANGLE = 1e-2
+"""Below this rotation angle [rad] :func:`_qexp` uses its series."""
+
+
 @njit(cache=True, inline="always")
 def _qmul(a0, a1, a2, a3, b0, b1, b2, b3):
     return (a0 * b0 - a1 * b1 - a2 * b2 - a3 * b3,
@@ -22,10 +26,19 @@ def _qmul(a0, a1, a2, a3, b0, b1, b2, b3):
 
 @njit(cache=True, inline="always")
 def _qexp(x, y, z):
-    """Unit quaternion of the rotation vector (x, y, z)."""
-    a = np.sqrt(x * x + y * y + z * z)
-    if a < 1e-9:
-        return 1.0, 0.5 * x, 0.5 * y, 0.5 * z
+    """Unit quaternion of the rotation vector (x, y, z).
+
+    Below :data:`SERIES_ANGLE` (a gyro step's rotation is ~10⁻⁴ rad) by the Taylor series of
+    ``cos(θ/2)`` and ``sin(θ/2)/θ`` to ``θ⁶``: the first term left out is below 10⁻²³, so the
+    result is the sine's and cosine's to rounding, for a few multiplications instead of a square
+    root, a sine and a cosine."""
+    a2 = x * x + y * y + z * z
+    if a2 < SERIES_ANGLE * SERIES_ANGLE:
+        h2 = 0.25 * a2
+        c = 1.0 - h2 * (0.5 - h2 * (1.0 / 24.0 - h2 * (1.0 / 720.0)))
+        s = 0.5 * (1.0 - h2 * (1.0 / 6.0 - h2 * (1.0 / 120.0 - h2 * (1.0 / 5040.0))))
+        return c, s * x, s * y, s * z
+    a = np.sqrt(a2)
     s = np.sin(0.5 * a) / a
     return np.cos(0.5 * a), s * x, s * y, s * z
 

@@ -44,9 +44,13 @@ def rpy_to_matrix(roll, pitch, yaw, R):
 @nb.njit(cache=True, inline="always")
 def rpy_rotation(roll, pitch, yaw):
     """:func:`rpy_to_matrix` as a 9-tuple (registers, no array)."""
-    cr, sr = math.cos(roll), math.sin(roll)
-    cp, sp = math.cos(pitch), math.sin(pitch)
-    cy, sy = math.cos(yaw), math.sin(yaw)
+    return trig_rotation(math.sin(roll), math.cos(roll), math.sin(pitch), math.cos(pitch),
+                         math.sin(yaw), math.cos(yaw))
+
+
+@nb.njit(cache=True, inline="always")
+def trig_rotation(sr, cr, sp, cp, sy, cy):
+    """:func:`rpy_rotation` from the sines and cosines of roll, pitch and yaw."""
     return (cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr,
             sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr,
             -sp, cp * sr, cp * cr)
@@ -94,7 +98,12 @@ def boresight_error(R, roll, pitch, yaw, b0, b1, b2, l0, l1, l2):
     ``R`` is ``R_vehicle_dish`` (9-tuple), ``(roll, pitch, yaw)`` the vehicle attitude, ``b`` the
     boresight in the dish frame. Returns ``(w0, w1, w2, angle)``: what the loop scores with the
     true state, and what a terminal computes from its estimates."""
-    Rv = rpy_rotation(roll, pitch, yaw)
+    return boresight_error_rv(R, rpy_rotation(roll, pitch, yaw), b0, b1, b2, l0, l1, l2)
+
+
+@nb.njit(cache=True, inline="always")
+def boresight_error_rv(R, Rv, b0, b1, b2, l0, l1, l2):
+    """:func:`boresight_error` with the vehicle's rotation ``Rv`` (world ← vehicle, 9-tuple)."""
     v0 = R[0] * b0 + R[1] * b1 + R[2] * b2
     v1 = R[3] * b0 + R[4] * b1 + R[5] * b2
     v2 = R[6] * b0 + R[7] * b1 + R[8] * b2

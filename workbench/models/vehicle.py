@@ -215,12 +215,19 @@ def body_rates(r, p, rd, pd, yd, ra, pa, ya):
     The same relations as :func:`workbench.models.kinematics.euler_rates_to_body` (tested against it
     and against finite differences).
     """
+    omega, alpha, _, _, _, _ = _body_rates_trig(r, p, rd, pd, yd, ra, pa, ya)
+    return omega, alpha
+
+
+@nb.njit(cache=True, inline="always")
+def _body_rates_trig(r, p, rd, pd, yd, ra, pa, ya):
+    """:func:`body_rates` and the ``sin, cos`` of roll and pitch it computed on the way."""
     sr, cr, sp, cp = math.sin(r), math.cos(r), math.sin(p), math.cos(p)
     omega = (rd - yd * sp, pd * cr + yd * sr * cp, -pd * sr + yd * cr * cp)
     alpha = (-cp * pd * yd + ra - ya * sp,
              -sr * rd * pd + (cr * cp * rd - sr * sp * pd) * yd + pa * cr + ya * sr * cp,
              -cr * rd * pd - (sr * cp * rd + cr * sp * pd) * yd - pa * sr + ya * cr * cp)
-    return omega, alpha
+    return omega, alpha, sr, cr, sp, cp
 
 
 @nb.njit(cache=True)
@@ -232,6 +239,48 @@ def _body_rates(angles, rates, acc, omega, alpha):
         for c in range(3):
             omega[n, c] = w[c]
             alpha[n, c] = a[c]
+
+
+ROW_RPY, ROW_OMEGA, ROW_ALPHA, ROW_ACCEL, ROW_MEAN_ALPHA, ROW_VELOCITY, ROW_TRIG = (
+    0, 3, 6, 9, 12, 15, 18)
+ROW_WIDTH = 24
+"""Columns of :meth:`VehicleMotion.rows` (3 each, the trigonometry 6): roll/pitch/yaw [rad], body
+rate [rad/s] and acceleration [rad/s²] (vehicle axes), linear acceleration (world, without
+gravity) [m/s²], the body acceleration averaged over the step ``(ω(t_k+1) − ω(t_k))/dt``
+[rad/s²], linear velocity (world) [m/s], and ``sin, cos`` of roll, pitch and yaw (what every
+consumer of the true attitude's rotation would otherwise compute again each step)."""
+
+
+@nb.njit(cache=True, inline="always")
+def _put_row(out, m, rpy0, rpy1, rpy2, w, a, ax, ay, az, vx, vy, vz, sr, cr, sp, cp):
+    """Row ``m`` of :meth:`VehicleMotion.rows` but its mean acceleration (the next row's ω)."""
+    out[m, ROW_RPY], out[m, ROW_RPY + 1], out[m, ROW_RPY + 2] = rpy0, rpy1, rpy2
+    for c in range(3):
+        out[m, ROW_OMEGA + c] = w[c]
+        out[m, ROW_ALPHA + c] = a[c]
+    out[m, ROW_ACCEL], out[m, ROW_ACCEL + 1], out[m, ROW_ACCEL + 2] = ax, ay, az
+    out[m, ROW_VELOCITY], out[m, ROW_VELOCITY + 1], out[m, ROW_VELOCITY + 2] = vx, vy, vz
+    out[m, ROW_TRIG], out[m, ROW_TRIG + 1] = sr, cr
+    out[m, ROW_TRIG + 2], out[m, ROW_TRIG + 3] = sp, cp
+    out[m, ROW_TRIG + 4], out[m, ROW_TRIG + 5] = math.sin(rpy2), math.cos(rpy2)
+
+
+@nb.njit(cache=True)
+def _pack_rows(rpy, rate, acc, accel, vel, dt, out):
+    """:meth:`VehicleMotion.rows` from the profile's ``n + 1`` grid samples (the last one: the
+    end of the last step, for the mean acceleration)."""
+    w, a, sr, cr, sp, cp = _body_rates_trig(rpy[0, 0], rpy[0, 1], rate[0, 0], rate[0, 1],
+                                            rate[0, 2], acc[0, 0], acc[0, 1], acc[0, 2])
+    for m in range(out.shape[0]):
+        j = m + 1
+        w_next, a_next, sr_, cr_, sp_, cp_ = _body_rates_trig(
+            rpy[j, 0], rpy[j, 1], rate[j, 0], rate[j, 1], rate[j, 2], acc[j, 0], acc[j, 1],
+            acc[j, 2])
+        _put_row(out, m, rpy[m, 0], rpy[m, 1], rpy[m, 2], w, a, accel[m, 0], accel[m, 1],
+                 accel[m, 2], vel[m, 0], vel[m, 1], vel[m, 2], sr, cr, sp, cp)
+        for c in range(3):
+            out[m, ROW_MEAN_ALPHA + c] = (w_next[c] - w[c]) / dt
+        w, a, sr, cr, sp, cp = w_next, a_next, sr_, cr_, sp_, cp_
 
 
 class VehicleMotion(ABC):
@@ -273,6 +322,16 @@ class VehicleMotion(ABC):
 
     def _evaluate_grid(self, k0, n, dt):
         return self._evaluate((k0 + np.arange(n)) * dt)
+
+    def rows(self, k0: int, n: int, dt: float, out: np.ndarray) -> None:
+        """The loop's vehicle rows of plant steps ``k0 … k0 + n − 1`` into ``out[:, :ROW_WIDTH]``
+        (the columns :data:`ROW_RPY` …, see :data:`ROW_WIDTH`): attitude, body rate and
+        acceleration, linear acceleration, the body acceleration averaged over the step,
+        linear velocity and the attitude's sines and cosines. What :meth:`evaluate_grid` and
+        :func:`body_rates` give, bit for bit; a profile may compute them in one pass
+        (:class:`WaveMotion`)."""
+        rpy, rate, acc, _, vel, accel = self.evaluate_grid(k0, n + 1, dt)
+        _pack_rows(rpy, rate, acc, accel, vel, dt, out)
 
     @abstractmethod
     def _evaluate(self, t):
@@ -366,6 +425,15 @@ class WaveMotion(_ReadOnly, VehicleMotion):
                        self.yaw_before, self.p_start, self.p_end, w.amp, w.omega, w.phase,
                        w.channel.astype(np.int64), _GL_X, _GL_W, out)
         return out[0], out[1], out[2], out[3], out[4], out[5]
+
+    def rows(self, k0, n, dt, out):
+        if (k0 + n) * dt > self.horizon:
+            return super().rows(k0, n, dt, out)  # its error message
+        w = self.waves
+        _wave_rows(int(k0), float(dt), GRID_KNOT, self.yaw0, self.speed, self.t_start,
+                   self.duration, self.peak, self.yaw_before, self.p_start, self.p_end, w.amp,
+                   w.omega, w.phase, w.channel.astype(np.int64), _GL_X, _GL_W, out[:n])
+        return None
 
     def _evaluate_grid(self, k0, n, dt):
         if n and (k0 + n - 1) * dt > self.horizon:
@@ -488,6 +556,55 @@ def _wave_grid(k0, dt, knot, yaw0, v, t_start, duration, peak, yaw_before, p_sta
             for j in range(m):
                 _add_wave(w, amp[j], omega[j], sn[j], cs[j], channel[j])
             _combine(n, w, psi, psi_rate, psi_acc, out)
+        for j in range(m):  # to the next step: (s, c) turned by ω·dt
+            s_, c_ = sn[j], cs[j]
+            sn[j] = s_ * rc[j] + c_ * rs[j]
+            cs[j] = c_ * rc[j] - s_ * rs[j]
+        k += 1
+
+
+@nb.njit(cache=True)
+def _wave_rows(k0, dt, knot, yaw0, v, t_start, duration, peak, yaw_before, p_start, p_end, amp,
+               omega, phase, channel, gl_x, gl_w, out):
+    """:meth:`VehicleMotion.rows` of a wave motion in one pass: :func:`_wave_grid`'s samples of
+    steps ``k0 … k0 + n`` (n = out's rows; the last one for the mean acceleration) packed as
+    :func:`_pack_rows` packs them, the same arithmetic in the same order (the same bits),
+    without the grid arrays in between."""
+    m = amp.size
+    sn, cs = np.empty(m), np.empty(m)
+    rc, rs = np.empty(m), np.empty(m)
+    for j in range(m):
+        rc[j], rs[j] = math.cos(omega[j] * dt), math.sin(omega[j] * dt)
+    w = np.zeros((3, 4))
+    one = np.zeros((6, 1, 3))  # one grid sample, as _wave_grid lays it out
+    rows = out.shape[0]
+    w_prev = (0.0, 0.0, 0.0)
+    k = (k0 // knot) * knot
+    while k <= k0 + rows:
+        if k % knot == 0:  # exact phases at the knot
+            tk = k * dt
+            for j in range(m):
+                arg = omega[j] * tk + phase[j]
+                sn[j], cs[j] = math.sin(arg), math.cos(arg)
+        if k >= k0:
+            r = k - k0
+            psi, psi_rate, psi_acc = _track(0, k * dt, yaw0, v, t_start, duration, peak,
+                                            yaw_before, p_start, p_end, gl_x, gl_w, one)
+            w[:, :] = 0.0
+            for j in range(m):
+                _add_wave(w, amp[j], omega[j], sn[j], cs[j], channel[j])
+            _combine(0, w, psi, psi_rate, psi_acc, one)
+            wb, ab, sr, cr, sp, cp = _body_rates_trig(one[0, 0, 0], one[0, 0, 1], one[1, 0, 0],
+                                                      one[1, 0, 1], one[1, 0, 2], one[2, 0, 0],
+                                                      one[2, 0, 1], one[2, 0, 2])
+            if r > 0:
+                for c in range(3):
+                    out[r - 1, ROW_MEAN_ALPHA + c] = (wb[c] - w_prev[c]) / dt
+            if r < rows:
+                _put_row(out, r, one[0, 0, 0], one[0, 0, 1], one[0, 0, 2], wb, ab, one[5, 0, 0],
+                         one[5, 0, 1], one[5, 0, 2], one[4, 0, 0], one[4, 0, 1], one[4, 0, 2],
+                         sr, cr, sp, cp)
+            w_prev = wb
         for j in range(m):  # to the next step: (s, c) turned by ω·dt
             s_, c_ = sn[j], cs[j]
             sn[j] = s_ * rc[j] + c_ * rs[j]

@@ -32,39 +32,30 @@ from workbench.models.satellite import (
     pack_satellite,
     site_after_displacement_nb,
 )
-from workbench.models.vehicle import body_rates
+from workbench.models.vehicle import (
+    ROW_ACCEL,
+    ROW_ALPHA,
+    ROW_MEAN_ALPHA,
+    ROW_OMEGA,
+    ROW_RPY,
+    ROW_TRIG,
+    ROW_VELOCITY,
+    ROW_WIDTH,
+)
 
-RPY, OMEGA, ALPHA, TORQUE, ACCEL, MEAN_ALPHA, VELOCITY, LOS, RANGE, EXT_TORQUE = (
-    0, 3, 6, 9, 12, 15, 18, 21, 24, 25)
-"""Column offsets (3 each, the range 1): vehicle roll/pitch/yaw [rad], body rate [rad/s] and
-acceleration [rad/s²] (vehicle axes), open-loop torque [N·m], linear acceleration (world, without
-gravity) [m/s²], mean body acceleration over the step [rad/s²], linear velocity (world) [m/s], the
-true line of sight (unit, local ENU at the vehicle) and the slant range [m]; the external
-disturbance torque on the axes (the wind's, :mod:`workbench.models.plant.disturbances`; zero
-unless the runner writes it) [N·m]."""
-WIDTH = 28
+RPY, OMEGA, ALPHA, ACCEL, MEAN_ALPHA, VELOCITY, TRIG = (
+    ROW_RPY, ROW_OMEGA, ROW_ALPHA, ROW_ACCEL, ROW_MEAN_ALPHA, ROW_VELOCITY, ROW_TRIG)
+TORQUE, LOS, RANGE, EXT_TORQUE = ROW_WIDTH, ROW_WIDTH + 3, ROW_WIDTH + 6, ROW_WIDTH + 7
+"""Column offsets (3 each, the trigonometry 6, the range 1): the vehicle's rows
+(:meth:`~workbench.models.vehicle.VehicleMotion.rows`: roll/pitch/yaw [rad], body rate [rad/s]
+and acceleration [rad/s²] (vehicle axes), linear acceleration (world, without gravity) [m/s²],
+mean body acceleration over the step [rad/s²], linear velocity (world) [m/s], ``sin, cos`` of
+roll, pitch, yaw), then the open-loop torque [N·m], the true line of sight (unit, local ENU at
+the vehicle) and the slant range [m]; the external disturbance torque on the axes (the wind's,
+:mod:`workbench.models.plant.disturbances`; zero unless the runner writes it) [N·m]."""
+WIDTH = ROW_WIDTH + 10
 KNOT_S = 1.0
 """Period of the exact line-of-sight computations [s] (interpolated in between)."""
-
-
-@nb.njit(cache=True)
-def _pack(rpy, rate, acc, accel, vel, dt, out):
-    """The vehicle columns of ``out`` (n rows) from the profile's ``n + 1`` samples (the last
-    one: the end of the last step, for the mean acceleration)."""
-    w, a = body_rates(rpy[0, 0], rpy[0, 1], rate[0, 0], rate[0, 1], rate[0, 2],
-                      acc[0, 0], acc[0, 1], acc[0, 2])
-    for m in range(out.shape[0]):
-        j = m + 1
-        w_next, a_next = body_rates(rpy[j, 0], rpy[j, 1], rate[j, 0], rate[j, 1], rate[j, 2],
-                                    acc[j, 0], acc[j, 1], acc[j, 2])
-        for c in range(3):
-            out[m, RPY + c] = rpy[m, c]
-            out[m, OMEGA + c] = w[c]
-            out[m, ALPHA + c] = a[c]
-            out[m, ACCEL + c] = accel[m, c]
-            out[m, MEAN_ALPHA + c] = (w_next[c] - w[c]) / dt
-            out[m, VELOCITY + c] = vel[m, c]
-        w, a = w_next, a_next
 
 
 @nb.njit(cache=True)
@@ -127,14 +118,15 @@ class Geometry:
         _interpolate(knots, j0, KNOT_S, k0, dt, out)
 
 
-def fill(motion, geometry: Geometry, k0: int, n: int, dt: float, torque) -> np.ndarray:
+def fill(motion, geometry: Geometry, k0: int, n: int, dt: float, torque,
+         out: np.ndarray | None = None) -> np.ndarray:
     """The ``(n, WIDTH)`` rows of plant steps ``k0 … k0 + n − 1``: ``motion`` (a
-    :class:`~workbench.models.vehicle.VehicleMotion`) sampled at their times and at the end of the
-    last step, the ``geometry``'s line of sight; ``torque(t)`` the open-loop torque (n, 3) at the
-    steps' times."""
-    rpy, rate, acc, _, vel, accel = motion.evaluate_grid(k0, n + 1, dt)
-    out = np.empty((n, WIDTH))
-    _pack(rpy, rate, acc, accel, vel, dt, out)
+    :class:`~workbench.models.vehicle.VehicleMotion`) sampled at their times (its
+    :meth:`~workbench.models.vehicle.VehicleMotion.rows`), the ``geometry``'s line of sight;
+    ``torque(t)`` the open-loop torque (n, 3) at the steps' times. ``out``: a buffer of at least
+    ``n`` rows to fill (reused chunk after chunk: no fresh pages to fault in), else a new one."""
+    out = np.empty((n, WIDTH)) if out is None else out[:n]
+    motion.rows(k0, n, dt, out)
     out[:, TORQUE:TORQUE + 3] = torque((k0 + np.arange(n)) * dt)
     out[:, EXT_TORQUE:EXT_TORQUE + 3] = 0.0
     geometry.fill(k0, dt, out)

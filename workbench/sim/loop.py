@@ -30,7 +30,7 @@ import numpy as np
 import workbench._numba_cache  # noqa: F401  (before any @njit: the one cache mechanism)
 from workbench.components import bus as B
 from workbench.models.angles import wrap
-from workbench.models.kinematics_nb import boresight_error, chain_truth
+from workbench.models.kinematics_nb import boresight_error_rv, chain_truth, trig_rotation
 from workbench.models.plant.drive import D_JC, drive_step
 from workbench.models.plant.imbalance import imbalance_torques
 from workbench.models.plant.limits import L_STOP, stop_step, stop_torque
@@ -47,14 +47,16 @@ from workbench.sim.dispatch import floats, ints, step_at
 
 
 @nb.njit(cache=True, inline="always")
-def _score_pointing(bus, R, boresight):
+def _score_pointing(bus, R, boresight, row):
     """True boresight (world) and its angle to the true line of sight, into the loop block.
 
     ``R`` is ``R_vehicle_dish`` (9-tuple) at the step's joint angles, ``boresight`` the boresight
-    in the dish frame (3)."""
-    w0, w1, w2, angle = boresight_error(R, bus[B.VEH_RPY], bus[B.VEH_RPY + 1], bus[B.VEH_RPY + 2],
-                                        boresight[0], boresight[1], boresight[2], bus[B.LOS],
-                                        bus[B.LOS + 1], bus[B.LOS + 2])
+    in the dish frame (3), ``row`` the step's exogenous row (the vehicle attitude's sines and
+    cosines)."""
+    t = X.TRIG
+    Rv = trig_rotation(row[t], row[t + 1], row[t + 2], row[t + 3], row[t + 4], row[t + 5])
+    w0, w1, w2, angle = boresight_error_rv(R, Rv, boresight[0], boresight[1], boresight[2],
+                                           bus[B.LOS], bus[B.LOS + 1], bus[B.LOS + 2])
     bus[B.BORESIGHT], bus[B.BORESIGHT + 1], bus[B.BORESIGHT + 2] = w0, w1, w2
     bus[B.POINTING_ERROR] = angle
 
@@ -182,7 +184,7 @@ def run_chunk(k0, n, dt, law, pp, x, coupling, dh, exo, steps, views, every, rin
         scoring = k == nr
         if scoring:  # score before the step changes x (the record row is the state at t_k)
             nr += rec_every
-            _score_pointing(bus, R, pointing)
+            _score_pointing(bus, R, pointing, exo[i])
         t_imb = (0.0, 0.0, 0.0)
         if imbalanced:
             t_imb = imbalance_torques(dh, x[0], x[1], x[2], exo[i, X.RPY:X.RPY + 3],

@@ -130,10 +130,11 @@ def _run_batch(scenarios, log_paths, *, keep: bool, overwrite: bool = False,
             runs.append(_Run(sc, motion, geometry, log, keep=keep, overwrite=overwrite,
                              record=runs[0].rec if runs else None, chunk_seconds=chunk_seconds))
         chunk = runs[0].chunk
+        rows = np.empty((min(chunk, steps), exogenous.WIDTH))  # reused: no fresh pages a chunk
         clock.lap("build")
         for k0 in range(0, steps, chunk):
             n = min(chunk, steps - k0)
-            exo = exogenous.fill(motion, geometry, k0, n, dt, torque)
+            exo = exogenous.fill(motion, geometry, k0, n, dt, torque, rows)
             if disturbances is not None:  # the wind's torque, the base's vibration
                 exo[:, exogenous.EXT_TORQUE:exogenous.EXT_TORQUE + 3] = disturbances.torque(k0, n)
                 disturbances.add_acceleration(k0, exo, exogenous.RPY, exogenous.ACCEL)
