@@ -443,28 +443,37 @@ def test_ahrs_noise_drift_bias_and_latency():
     np.testing.assert_allclose(np.std(err, axis=0), [0.05, 0.05, 0.2], rtol=0.08)
 
 
-def test_the_compiled_noise_is_numpys_draws_of_the_three_terms():
+@pytest.mark.parametrize("knot", [1, 10, 7])
+def test_the_compiled_noise_is_numpys_draws_of_the_three_terms(knot):
     """:func:`draw_noise` against the terms written out in numpy from the same streams: white
-    ``σ·n + bias``, the Gauss–Markov recursion from its stationary start, the random walk; and
-    chunked (the carried states) the same as one chunk."""
+    ``σ·n + bias`` every sample; the Gauss–Markov recursion from its stationary start and the
+    random walk from 0 at every ``knot``-th sample, linear in between; and chunked (the carried
+    states, a chunk starting between knots) the same as one chunk."""
     from workbench.sensors._imu import draw_noise
 
     sw, phi, drive, sgm, step, bias = 0.3, 0.99, 0.05, 0.7, 0.02, np.array([1.0, -2.0, 0.5])
     m = 500
-    ref = [np.random.default_rng(7).spawn(3)[k].standard_normal((m, 3)) for k in range(3)]
-    b = np.empty((m, 3))
-    b[0] = sgm * ref[1][0]
-    for j in range(1, m):
-        b[j] = phi * b[j - 1] + drive * ref[1][j]
-    expected = sw * ref[0] + bias + b + np.cumsum(step * ref[2], axis=0)
+    knots = -(-m // knot) + 1  # the knots at and after the samples
+    white = np.random.default_rng(7).spawn(3)[0].standard_normal((m, 3))
+    u = np.random.default_rng(7).spawn(3)[1].standard_normal((knots + 1, 3))
+    v = np.random.default_rng(7).spawn(3)[2].standard_normal((knots, 3))
+    g = np.empty((knots, 3))
+    g[0] = sgm * u[0]
+    for n in range(1, knots):
+        g[n] = phi * g[n - 1] + drive * u[n]
+    r = np.vstack([np.zeros(3), np.cumsum(step * v, axis=0)])[:knots]
+    j = np.arange(m)
+    n, w = j // knot, (j % knot / knot)[:, None]
+    expected = (sw * white + bias + g[n] + w * (g[n + 1] - g[n]) + r[n] + w * (r[n + 1] - r[n]))
     for cut in (m, 123):
         streams = np.random.default_rng(7).spawn(3)
-        gm, rw, rows = np.zeros(3), np.zeros(3), np.empty((m, 3))
-        draw_noise(*streams, sw, bias, phi, drive, sgm, True, gm, step, rw, rows[:cut])
+        gm, rw, rows = np.zeros(6), np.zeros(6), np.empty((m, 3))
+        draw_noise(*streams, sw, bias, phi, drive, sgm, True, gm, step, rw, knot, 0, rows[:cut])
         if cut < m:
-            draw_noise(*streams, sw, bias, phi, drive, sgm, False, gm, step, rw, rows[cut:])
+            draw_noise(*streams, sw, bias, phi, drive, sgm, False, gm, step, rw, knot, cut,
+                       rows[cut:])
         np.testing.assert_allclose(rows, expected, rtol=0, atol=1e-12)
     only_white = np.empty((m, 3))
     draw_noise(np.random.default_rng(7).spawn(3)[0], None, None, sw, bias, phi, drive, sgm, True,
-               np.zeros(3), step, np.zeros(3), only_white)
-    np.testing.assert_array_equal(only_white, sw * ref[0] + bias)
+               np.zeros(6), step, np.zeros(6), knot, 0, only_white)
+    np.testing.assert_array_equal(only_white, sw * white + bias)

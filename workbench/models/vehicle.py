@@ -447,9 +447,12 @@ class WaveMotion(_ReadOnly, VehicleMotion):
 
 
 @nb.njit(cache=True, inline="always")
-def _track(n, tn, yaw0, v, t_start, duration, peak, yaw_before, p_start, p_end, gl_x, gl_w, out):
+def _track(n, tn, yaw0, v, t_start, duration, peak, yaw_before, p_start, p_end, gl_x, gl_w, out,
+           heading):
     """The track at time ``tn``: horizontal position, velocity and acceleration into ``out[3:6,
-    n, :2]``; returns the heading ψ and its rate and acceleration."""
+    n, :2]``; returns the heading ψ and its rate and acceleration. ``heading`` (3): the last
+    ``ψ, cos ψ, sin ψ`` (a straight leg's heading is constant: its cosine and sine are not
+    computed again)."""
     two_pi = 2.0 * math.pi
     k = np.searchsorted(t_start, tn, side="right") - 1  # last turn started, -1 if none
     inside = False
@@ -467,7 +470,9 @@ def _track(n, tn, yaw0, v, t_start, duration, peak, yaw_before, p_start, p_end, 
         else:
             psi = yaw_before[k + 1]
         lx, ly, t_from = p_end[k, 0], p_end[k, 1], t_start[k] + D
-    ux, uy = math.cos(psi), math.sin(psi)
+    if psi != heading[0]:
+        heading[0], heading[1], heading[2] = psi, math.cos(psi), math.sin(psi)
+    ux, uy = heading[1], heading[2]
     if inside:  # ∫₀^τ (cos ψ, sin ψ) ds by Gauss-Legendre (the integrand is entire)
         cx, cy = 0.0, 0.0
         for j in range(gl_x.size):
@@ -514,11 +519,12 @@ def _wave_evaluate(t, yaw0, v, t_start, duration, peak, yaw_before, p_start, p_e
 
     Per sample and in a fixed order, so chunked and one-shot sampling round the same way.
     """
+    heading = np.array([math.nan, 0.0, 0.0])
     w = np.zeros((3, 4))
     for n in range(t.size):
         tn = t[n]
         psi, psi_rate, psi_acc = _track(n, tn, yaw0, v, t_start, duration, peak, yaw_before,
-                                        p_start, p_end, gl_x, gl_w, out)
+                                        p_start, p_end, gl_x, gl_w, out, heading)
         w[:, :] = 0.0
         for j in range(amp.size):
             arg = omega[j] * tn + phase[j]
@@ -540,6 +546,7 @@ def _wave_grid(k0, dt, knot, yaw0, v, t_start, duration, peak, yaw_before, p_sta
     rc, rs = np.empty(m), np.empty(m)
     for j in range(m):
         rc[j], rs[j] = math.cos(omega[j] * dt), math.sin(omega[j] * dt)
+    heading = np.array([math.nan, 0.0, 0.0])
     w = np.zeros((3, 4))
     k = (k0 // knot) * knot
     while k < k0 + out.shape[1]:
@@ -551,7 +558,7 @@ def _wave_grid(k0, dt, knot, yaw0, v, t_start, duration, peak, yaw_before, p_sta
         if k >= k0:
             n = k - k0
             psi, psi_rate, psi_acc = _track(n, k * dt, yaw0, v, t_start, duration, peak,
-                                            yaw_before, p_start, p_end, gl_x, gl_w, out)
+                                            yaw_before, p_start, p_end, gl_x, gl_w, out, heading)
             w[:, :] = 0.0
             for j in range(m):
                 _add_wave(w, amp[j], omega[j], sn[j], cs[j], channel[j])
@@ -575,6 +582,7 @@ def _wave_rows(k0, dt, knot, yaw0, v, t_start, duration, peak, yaw_before, p_sta
     rc, rs = np.empty(m), np.empty(m)
     for j in range(m):
         rc[j], rs[j] = math.cos(omega[j] * dt), math.sin(omega[j] * dt)
+    heading = np.array([math.nan, 0.0, 0.0])
     w = np.zeros((3, 4))
     one = np.zeros((6, 1, 3))  # one grid sample, as _wave_grid lays it out
     rows = out.shape[0]
@@ -589,7 +597,7 @@ def _wave_rows(k0, dt, knot, yaw0, v, t_start, duration, peak, yaw_before, p_sta
         if k >= k0:
             r = k - k0
             psi, psi_rate, psi_acc = _track(0, k * dt, yaw0, v, t_start, duration, peak,
-                                            yaw_before, p_start, p_end, gl_x, gl_w, one)
+                                            yaw_before, p_start, p_end, gl_x, gl_w, one, heading)
             w[:, :] = 0.0
             for j in range(m):
                 _add_wave(w, amp[j], omega[j], sn[j], cs[j], channel[j])

@@ -33,6 +33,12 @@ period ``Δt`` (IEEE Std 952 / 1293 noise terms):
   (:data:`FLICKER_FLOOR`). So ``σ_GM = 0.6643/0.6174·B = 1.0760·B``: the Gauss–Markov hump sits
   exactly at the level where the datasheet's floor is. (Taking ``σ_GM = B`` would read 7 % low.)
 * constant bias ``b`` and run-to-run ``b_turn-on ~ N(0, repeatability²)``, drawn once per run.
+
+The two bias processes are advanced at knots :data:`BIAS_KNOT_S` apart (every 10 samples of a
+1 kHz gyro; the same recursions with ``Δt`` the knot spacing) and interpolated linearly between
+them (:func:`draw_noise`): their Allan curves are unchanged from the knot spacing up, and below
+it the white noise is 10⁴ times stronger. It saves two thirds of the random numbers of a
+three-term sensor.
 """
 
 from __future__ import annotations
@@ -104,9 +110,10 @@ PARAMS = Fields(A=9, lpf=1, res=1, range=1, lever=3, dh=DH_SIZE, dt=1, earth=3)
 without a filter; ``res``: quantisation step (0: none); ``range``: saturation (inf: none);
 ``lever``: sensor position (base: vehicle frame; dish: dish frame, from the dish origin); ``dh``:
 the packed DH table; ``dt``: the sensor period [s]; ``earth``: Earth's rate in world coordinates."""
-STATE = Fields(**HEADER, lpf=3, qd=3, gm=3, rw=3, R=9, w=3, al=3, ac=3)
+STATE = Fields(**HEADER, lpf=3, qd=3, gm=6, rw=6, R=9, w=3, al=3, ac=3)
 """Low-pass filter state; joint rates at the previous sample (q̈ by difference); the Gauss–Markov
-and random-walk biases carried between chunks (Python side); scratch rotation, ω, α and specific
+and random-walk biases at the knots before and after the current sample, carried between chunks
+(Python side); scratch rotation, ω, α and specific
 acceleration. Then the delay line (3 per sample of latency), then the noise rows."""
 INTS = Fields(every=1, mount=1, nlat=1, ring=1, noise=1, noisy=1)
 """Plant steps per sample; 0 base, 1 dish; latency in samples; state offsets of the delay line and
@@ -235,31 +242,47 @@ def measure_axes(f, i, s, bus, k, x0, x1, x2):
 # ------------------------------------------------------------------------------------------- noise
 @nb.njit(cache=True)
 def draw_noise(white, gm, walk, sigma_white, bias, phi, drive, sigma_gm, first, gm_state, step,
-               rw_state, rows):
+               rw_state, knot, j0, rows):
     """One chunk's noise rows (m, 3), in one compiled pass: ``rows[j] = σ_w·n_j + bias + b_j +
-    r_j`` with the Gauss–Markov bias ``b_j = φ·b_{j-1} + c·u_j`` (``b_0 = σ_GM·u_0``, its
-    stationary start, when ``first``) and the random walk ``r_j = r_{j-1} + K√dt·v_j``.
+    r_j``, sample ``j0 + j`` of the run.
+
+    The bias processes change over seconds to hours: they are advanced every ``knot`` samples
+    (the samples ``j ≡ 0 mod knot``) and linear in between — the Gauss–Markov bias ``b_{i+1} =
+    φ·b_i + c·u_i`` (``b_0 = σ_GM·u``, its stationary start, when ``first``) and the random walk
+    ``r_{i+1} = r_i + K√(knot·dt)·v_i`` (``r_0 = 0``), ``φ``, ``c`` and the step given for the
+    knot spacing (:func:`discretise`). Between two knots the interpolation leaves out the
+    process's own wander, whose variance is below ``(K²·knot·dt)/4`` (the random walk's bridge):
+    ~10⁻¹⁴ (rad/s)² for a tactical gyro at 10 ms knots, against the 10⁻⁶ of its white noise
+    per sample.
 
     ``white``, ``gm``, ``walk``: the terms' own ``numpy.random.Generator`` streams, or ``None``
-    for a term that is off (its stream is not drawn from). Each stream is drawn sample by sample,
-    axis by axis — the order of ``Generator.standard_normal(out=rows)`` — and numba's
-    ``standard_normal`` is numpy's algorithm on the same bit generator, so the numbers are the
-    ones numpy would draw (tests/test_sensors.py). ``gm_state`` / ``rw_state`` (3) carry ``b`` and
-    ``r`` between chunks."""
+    for a term that is off (its stream is not drawn from). Each stream is drawn in sample order,
+    axis by axis (the white noise every sample: the order of ``Generator.standard_normal(out=
+    rows)``; the biases at their knots), and numba's ``standard_normal`` is numpy's algorithm on
+    the same bit generator, so the numbers are the ones numpy would draw (tests/test_sensors.py).
+    ``gm_state`` / ``rw_state`` (6) carry each process at the knot before and the knot after the
+    current sample between chunks."""
+    if first and gm is not None and rows.shape[0] > 0:
+        for c in range(3):  # the stationary start, the knot "after" sample −1
+            gm_state[3 + c] = sigma_gm * gm.standard_normal()
     for j in range(rows.shape[0]):
+        at_knot = (j0 + j) % knot == 0
         for c in range(3):
             v = bias[c]
             if white is not None:
                 v = sigma_white * white.standard_normal() + bias[c]
             if gm is not None:
-                u = gm.standard_normal()
-                b = sigma_gm * u if (first and j == 0) else phi * gm_state[c] + drive * u
-                gm_state[c] = b
-                v += b
+                if at_knot:
+                    gm_state[c] = gm_state[3 + c]
+                    gm_state[3 + c] = phi * gm_state[c] + drive * gm.standard_normal()
+                w = ((j0 + j) % knot) / knot
+                v += gm_state[c] + w * (gm_state[3 + c] - gm_state[c])
             if walk is not None:
-                r = rw_state[c] + step * walk.standard_normal()
-                rw_state[c] = r
-                v += r
+                if at_knot:
+                    rw_state[c] = rw_state[3 + c]
+                    rw_state[3 + c] = rw_state[c] + step * walk.standard_normal()
+                w = ((j0 + j) % knot) / knot
+                v += rw_state[c] + w * (rw_state[3 + c] - rw_state[c])
             rows[j, c] = v
 
 
@@ -275,20 +298,32 @@ def misalignment_matrix(misalignment_mrad) -> np.ndarray:
     return Rotation.from_rotvec(m).as_matrix().T
 
 
-def discretise(white, instability, random_walk, correlation_time, dt):
-    """Per-sample noise coefficients at period ``dt`` (SI in, see the module doc).
+BIAS_KNOT_S = 0.01
+"""Spacing of the bias processes' knots [s] (:func:`draw_noise`): a whole number of sensor
+samples, at most this long (every sample for a sensor slower than 100 Hz)."""
+
+
+def bias_knot(dt: float) -> int:
+    """Samples between the bias processes' knots at sample period ``dt``."""
+    return max(1, int(math.floor(BIAS_KNOT_S / dt * (1 + 1e-9))))
+
+
+def discretise(white, instability, random_walk, correlation_time, dt, knot=1):
+    """Noise coefficients at sample period ``dt``, the bias processes' at ``knot`` samples
+    (SI in, see the module doc).
 
     Returns
     -------
     dict
-        ``white`` σ of n_j; ``gm_sigma`` stationary σ_GM, ``gm_phi`` φ, ``gm_drive`` σ_GM·√(1−φ²);
-        ``rw_step`` K·√dt.
+        ``white`` σ of n_j; ``gm_sigma`` stationary σ_GM, ``gm_phi`` φ, ``gm_drive``
+        σ_GM·√(1−φ²) (φ = e^{−knot·dt/T}); ``rw_step`` K·√(knot·dt).
     """
-    phi = math.exp(-dt / correlation_time)
+    step = knot * dt
+    phi = math.exp(-step / correlation_time)
     sigma = instability * FLICKER_FLOOR / GM_ALLAN_PEAK
     return {"white": white / math.sqrt(dt), "gm_sigma": sigma, "gm_phi": phi,
-            "gm_drive": sigma * math.sqrt(-math.expm1(-2.0 * dt / correlation_time)),
-            "rw_step": random_walk * math.sqrt(dt)}
+            "gm_drive": sigma * math.sqrt(-math.expm1(-2.0 * step / correlation_time)),
+            "rw_step": random_walk * math.sqrt(step)}
 
 
 def build_imu(cfg, ctx, *, white, instability, walk, bias, repeat, res, lim, lever,
@@ -309,7 +344,8 @@ def build_imu(cfg, ctx, *, white, instability, walk, bias, repeat, res, lim, lev
         params["earth"] = earth
     streams = ctx.rng().spawn(4)  # white, Gauss–Markov, random walk, turn-on: one per term
     bias = bias + repeat * streams[3].standard_normal(3)
-    d = discretise(white, instability, walk, cfg.bias_correlation_time_s, dt)
+    knot = bias_knot(dt)
+    d = discretise(white, instability, walk, cfg.bias_correlation_time_s, dt, knot)
     noisy = bool(d["white"] > 0 or d["gm_sigma"] > 0 or d["rw_step"] > 0 or np.any(bias != 0))
     ring = STATE.size
     noise = ring + 3 * n_lat
@@ -320,7 +356,7 @@ def build_imu(cfg, ctx, *, white, instability, walk, bias, repeat, res, lim, lev
 
     def fill(first, rows, s):
         draw_noise(*on, d["white"], bias, d["gm_phi"], d["gm_drive"], d["gm_sigma"], first == 0,
-                   s[S.gm:S.gm + 3], d["rw_step"], s[S.rw:S.rw + 3], rows)
+                   s[S.gm:S.gm + 6], d["rw_step"], s[S.rw:S.rw + 6], knot, first, rows)
 
     return Model(params=params, ints=ints, state_tail=np.zeros(3 * n_lat), every=every,
                  prepare=noise_prepare(ctx.name, every, noise, 3, fill) if noisy else None)

@@ -21,7 +21,7 @@ from workbench.components import bus as B
 from workbench.components.timebase import every
 from workbench.errors import Diverged, Terminated
 from workbench.scoring import rf as rf_scoring
-from workbench.sim import build, exo as exogenous
+from workbench.sim import allocator, build, exo as exogenous
 from workbench.sim.build import build_stages, rng_for
 from workbench.sim.result import Result, make_result
 
@@ -112,6 +112,7 @@ def _run_batch(scenarios, log_paths, *, keep: bool, overwrite: bool = False,
     — the exogenous rows —, ``prepare`` — the sensor noise —, ``loop`` — the compiled chunks —,
     ``record`` — the Python work on each chunk's record —, ``kpis``), added to what it holds: the
     cost breakdown of ``workbench bench``."""
+    allocator.tune()
     wall0 = time.perf_counter()
     clock = _Clock(timings)
     chunk_seconds = build.CHUNK_SECONDS if chunk_seconds is None else chunk_seconds
