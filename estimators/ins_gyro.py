@@ -50,7 +50,10 @@ own error as far as the terminal can tell. No axis' gate is below :data:`GATE_FL
 Slot ``estimators.<name>``: ``attitude_roll, attitude_pitch, attitude_yaw`` [rad] (ZYX, vehicle →
 world ENU, as the bus's ``vehicle_rpy``; scored against it), ``rate_x, rate_y, rate_z`` the
 bias-corrected body rate [rad/s], ``sigma_tilt``, ``sigma_heading`` its declared 1σ [rad],
-``aided`` (1: the last INS sample was used), ``age`` [s] since the last accepted sample.
+``aided`` (1: the last INS sample was used), ``age`` [s] since the last accepted sample,
+``quat_w, quat_x, quat_y, quat_z`` the same attitude as a unit quaternion (vehicle → world,
+scalar first: what the tracker turns into a rotation without trigonometry, and a viewer's
+transform).
 """
 
 from __future__ import annotations
@@ -80,7 +83,7 @@ from workbench.components.schema import NonNegative, Positive, Section
 from workbench.errors import WorkbenchError
 
 COLUMNS = ("attitude_roll", "attitude_pitch", "attitude_yaw", "rate_x", "rate_y", "rate_z",
-           "sigma_tilt", "sigma_heading", "aided", "age")
+           "sigma_tilt", "sigma_heading", "aided", "age", "quat_w", "quat_x", "quat_y", "quat_z")
 DEG = math.pi / 180.0
 NOISE_FLOOR_DEG = 1e-4
 """Measurement noise assumed for an INS declared noise-free (an ideal INS): the gains then reset
@@ -124,7 +127,7 @@ SPEC = Spec(params=Fields(k_angle=3, k_bias=3, dt=1, gate=3, realign=1,
             inputs=(Input("ins", 3, "sensors.{ins}", columns=("roll", "pitch", "yaw")),
                     Input("gyro", 3, "sensors.{gyro}")),
             outputs=(Output(columns=COLUMNS, unit={"attitude": "rad", "rate": "rad/s", "sigma": "rad",
-                                                   "aided": FLAG, "age": "s"}),),
+                                                   "aided": FLAG, "age": "s", "quat": "1"}),),
             scored=(Scored("attitude", "vehicle_rpy", angle=True),))
 """Parameters: the angle and bias gains per world axis (x, y: tilt; z: heading), the period, the
 gate as ``1/g²`` per world axis (``g`` [rad]: a spike when ``Σ δ_a²/g_a² > 1``), the
@@ -230,6 +233,7 @@ def ins_gyro_step(f, i, s, bus, k):
     bus[o + 7] = math.sqrt(f[P.sigma_ins + 1] ** 2 + grow)
     bus[o + 8] = s[S.used]
     bus[o + 9] = age
+    bus[o + 10], bus[o + 11], bus[o + 12], bus[o + 13] = q0, q1, q2, q3
 
 
 def design_gains(period_s: float, arw: float, bias_walk: float, noise: float):

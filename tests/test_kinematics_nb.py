@@ -49,3 +49,27 @@ def test_compiled_ikine_equals_the_numpy_reference():
             ikine(d, rpy, np.radians(80.0), hold, use_hold, out)
             ref = kin.ikine(d, rpy, azimuth_hold=hold if use_hold else None)
             np.testing.assert_allclose(out, ref, atol=1e-12)
+
+
+def test_quaternion_rotation_is_scipys_matrix_and_feeds_the_same_ik():
+    """``quaternion_rotation`` against scipy's rotation matrix of the quaternion; the tracker's
+    IK from that rotation equals the IK from the quaternion's Euler angles to rounding."""
+    from scipy.spatial.transform import Rotation
+
+    from workbench.models.kinematics_nb import (ikine, ikine_rotation, quaternion_rotation,
+                                                rpy_rotation)
+
+    rng = np.random.default_rng(5)
+    los = np.array([0.3, 0.6, 0.5]) / np.linalg.norm([0.3, 0.6, 0.5])
+    for _ in range(200):
+        rot = Rotation.from_euler("ZYX", rng.uniform([-3, -0.6, -0.4], [3, 0.6, 0.4]))
+        x, y, z, w = rot.as_quat()
+        R = quaternion_rotation(w, x, y, z)
+        np.testing.assert_allclose(np.reshape(R, (3, 3)), rot.as_matrix(), rtol=0, atol=2e-15)
+        yaw, pitch, roll = rot.as_euler("ZYX")
+        a, b = np.empty(6), np.empty(6)
+        ikine(los, np.array([roll, pitch, yaw]), 1.2, 0.0, False, a)
+        ikine_rotation(los, R, 1.2, 0.0, False, b)
+        np.testing.assert_allclose(b, a, rtol=0, atol=1e-14)
+        ikine_rotation(los, rpy_rotation(roll, pitch, yaw), 1.2, 0.0, False, b)
+        np.testing.assert_array_equal(b, a)

@@ -205,6 +205,16 @@ def joint_rates(dh, q, omega_dish, omega_base, out, work):
     out[0], out[1], out[2] = solve_axes(z0, z1, z2, r0, r1, r2)
 
 
+@nb.njit(cache=True, inline="always")
+def quaternion_rotation(w, x, y, z):
+    """The rotation matrix (row-major 9-tuple) of the unit quaternion ``(w, x, y, z)`` (scalar
+    first): for an attitude quaternion (vehicle → world) the ``R_world_vehicle`` of
+    :func:`rpy_rotation`, without a sine or cosine."""
+    return (1.0 - 2.0 * (y * y + z * z), 2.0 * (x * y - w * z), 2.0 * (x * z + w * y),
+            2.0 * (x * y + w * z), 1.0 - 2.0 * (x * x + z * z), 2.0 * (y * z - w * x),
+            2.0 * (x * z - w * y), 2.0 * (y * z + w * x), 1.0 - 2.0 * (x * x + y * y))
+
+
 @nb.njit(cache=True)
 def ikine(d_world, rpy, keyhole, hold, use_hold, out):
     """Joint angles pointing the dish z axis along ``d_world`` (unit, world) for vehicle ``rpy``.
@@ -214,15 +224,17 @@ def ikine(d_world, rpy, keyhole, hold, use_hold, out):
     ``use_hold``) or the target's, and cross-level + elevation point the dish. Returns the target's
     elevation in the vehicle frame; an ``out`` of 6 also gets the line of sight in vehicle axes.
     """
-    cr, sr = math.cos(rpy[0]), math.sin(rpy[0])
-    cp, sp = math.cos(rpy[1]), math.sin(rpy[1])
-    cy, sy = math.cos(rpy[2]), math.sin(rpy[2])
-    # Rᵀ·d with R = Rz(yaw)·Ry(pitch)·Rx(roll) (world ← vehicle), written out: no allocation
-    dx = cy * cp * d_world[0] + sy * cp * d_world[1] - sp * d_world[2]
-    dy = ((cy * sp * sr - sy * cr) * d_world[0] + (sy * sp * sr + cy * cr) * d_world[1]
-          + cp * sr * d_world[2])
-    dz = ((cy * sp * cr + sy * sr) * d_world[0] + (sy * sp * cr - cy * sr) * d_world[1]
-          + cp * cr * d_world[2])
+    return ikine_rotation(d_world, rpy_rotation(rpy[0], rpy[1], rpy[2]), keyhole, hold,
+                          use_hold, out)
+
+
+@nb.njit(cache=True)
+def ikine_rotation(d_world, R, keyhole, hold, use_hold, out):
+    """:func:`ikine` for the vehicle attitude ``R`` (``R_world_vehicle``, row-major 9-tuple)."""
+    # Rᵀ·d, written out: no allocation
+    dx = R[0] * d_world[0] + R[3] * d_world[1] + R[6] * d_world[2]
+    dy = R[1] * d_world[0] + R[4] * d_world[1] + R[7] * d_world[2]
+    dz = R[2] * d_world[0] + R[5] * d_world[1] + R[8] * d_world[2]
     if out.shape[0] >= 6:  # the line of sight in vehicle axes, for a caller that differentiates
         out[3], out[4], out[5] = dx, dy, dz
     az = math.atan2(dy, dx)

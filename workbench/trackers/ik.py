@@ -74,7 +74,12 @@ from workbench.components import (
 from workbench.components.schema import Positive, Section
 from workbench.errors import WorkbenchError
 from workbench.models.angles import wrap
-from workbench.models.kinematics_nb import ikine
+from workbench.models.kinematics_nb import (
+    ikine,
+    ikine_rotation,
+    quaternion_rotation,
+    rpy_rotation,
+)
 from workbench.models.satellite import (
     SAT_SIZE,
     GeoSatellite,
@@ -119,6 +124,7 @@ SPEC = Spec(params=Fields(sat=SAT_SIZE, site=3, keyhole=1, slew=1, dt=1, install
             inputs=(Input("attitude", 3, "sensors.{attitude}", optional=True,
                           columns=("roll", "pitch", "yaw")),
                     Input("rate", 3, "", optional=True, columns=("x", "y", "z")),
+                    Input("quaternion", 4, "", optional=True, columns=("w", "x", "y", "z")),
                     Input("velocity", 3, "sensors.{position}", optional=True),
                     Input("offset", 2, "", optional=True, columns=("xel", "el")),
                     Input("angles", 3, "sensors.{encoder}", optional=True)),
@@ -132,7 +138,7 @@ installed attitude (static base), the stow pose, the held azimuth's rate limit. 
 reference, flags, the keyhole's held azimuth, scratch for the attitude used and the IK solution (no
 allocation per step), the predicted line of sight (local ENU) and the dead-reckoned displacement
 from the site. Input ``attitude``: absent for ``"installed"``; ``rate``: the estimator's body rate
-(absent for a raw sensor); ``velocity``: a GNSS velocity (ENU) to dead-reckon the position on.
+(absent for a raw sensor); ``quaternion``: the estimator's attitude as a unit quaternion, when it gives one (the rotation is then built from it, with no sine or cosine; else from the Euler angles); ``velocity``: a GNSS velocity (ENU) to dead-reckon the position on.
 ``h``: the feed-forward's difference step. Int ``geometry_every``: tracker steps between
 recomputations of the predicted line of sight (0: once, the geometry the terminal knows is
 fixed). Limits: ``vmax`` the reference's rate bound, ``amax`` its acceleration bound (``inf``:
@@ -179,7 +185,12 @@ def tracker_step(f, i, s, bus, k):
         az_p = math.atan2(e, n) + bus[o] / max(h, 1e-9)  # h = cos(el) for a unit vector
         ce = math.cos(el_p)
         los[0], los[1], los[2] = ce * math.sin(az_p), ce * math.cos(az_p), math.sin(el_p)
-    el = ikine(los, rpy, f[P.keyhole], 0.0, False, target)
+    qa = i[I.quaternion]  # the estimator's attitude as a quaternion: its rotation without trig
+    if qa >= 0:
+        Rv = quaternion_rotation(bus[qa], bus[qa + 1], bus[qa + 2], bus[qa + 3])
+    else:
+        Rv = rpy_rotation(rpy[0], rpy[1], rpy[2])
+    el = ikine_rotation(los, Rv, f[P.keyhole], 0.0, False, target)
     if s[S.in_keyhole] == 0.0 and el >= f[P.keyhole]:
         s[S.in_keyhole], s[S.hold] = 1.0, s[S.ref]
     hold_rate = 0.0
@@ -192,7 +203,7 @@ def tracker_step(f, i, s, bus, k):
             move = min(max(gap, -limit), limit)
             s[S.hold] += move
             hold_rate = move / f[P.dt]
-            ikine(los, rpy, -1.0, s[S.hold], True, target)
+            ikine_rotation(los, Rv, -1.0, s[S.hold], True, target)
     w = i[I.rate]
     ff0, ff1, ff2 = 0.0, 0.0, 0.0
     if w >= 0 and s[S.in_keyhole] == 0.0:  # az-el: the derivative in closed form, ḋ = d × ω
@@ -330,6 +341,8 @@ def build_tracker(cfg: Tracking, ctx) -> Model:
                                  f"[estimators.nav] type = \"ins-gyro\")")
         sources["attitude"] = f"{cfg.attitude}:attitude"
         sources["rate"] = f"{cfg.attitude}:rate" if ctx.has(f"{cfg.attitude}:rate") else None
+        sources["quaternion"] = (f"{cfg.attitude}:quat" if ctx.has(f"{cfg.attitude}:quat")
+                                 else None)
     elif ctx.sensor_config(cfg.attitude) is None:
         raise WorkbenchError(f"tracking.attitude: no sensor named {cfg.attitude!r} (add "
                              f"[sensors.{cfg.attitude}] type = \"ahrs\", or use \"installed\" on a "
@@ -352,6 +365,7 @@ def build_tracker(cfg: Tracking, ctx) -> Model:
                   hold_rate=math.radians(cfg.keyhole_azimuth_rate_deg_s), h=1e-4,
                   **_limits(cfg, config.antenna.limits))
     sources.setdefault("rate", None)
+    sources.setdefault("quaternion", None)
     sources["velocity"] = f"sensors.{cfg.position}" if cfg.position is not None else None
     sources["offset"] = None
     encoder = ctx.sensor_config(cfg.encoder)
