@@ -1,7 +1,10 @@
 """KPIs and the 47 CFR 25.222 mute logic, on synthetic traces with closed-form expectations."""
 
+import math
+
 import numpy as np
 import pytest
+from hypothesis import given, settings, strategies as st
 
 from workbench.errors import ParameterError
 from workbench.scoring.compliance import MuteLogic, check, evaluate, transmit_state
@@ -245,3 +248,25 @@ def test_existing_kpi_functions_keep_their_keys():
     assert set(pointing_kpis(e)) == {"pointing_error_rms_deg", "pointing_error_p95_deg",
                                      "pointing_error_max_deg", "time_within_0_2deg_fraction"}
     assert "torque_rms_azimuth_nm" in torque_kpis(np.ones((10, 3)))
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.lists(st.floats(-1e6, 1e6, allow_nan=False), min_size=1, max_size=300),
+       st.floats(0, 100))
+def test_percentile_is_numpys_bit_for_bit(values, q):
+    """The one-partition percentile against ``numpy.percentile`` (linear method): equal bits,
+    ends and ties included."""
+    from workbench.scoring.kpi import percentile
+
+    x = np.array(values)
+    assert percentile(x, q) == float(np.percentile(x, q))
+
+
+def test_percentile_of_a_run_and_with_nan():
+    from workbench.scoring.kpi import percentile
+
+    x = np.abs(np.random.default_rng(2).standard_normal(60000))
+    for q in (95, 99.5, 50, 0, 100):
+        assert percentile(x, q) == float(np.percentile(x, q))
+    x[7] = np.nan
+    assert math.isnan(percentile(x, 95)) and math.isnan(float(np.percentile(x, 95)))

@@ -22,6 +22,8 @@ that every key the shipped scenarios emit matches one of its patterns (:func:`de
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from workbench import AXES
@@ -142,6 +144,29 @@ def describe(key: str) -> tuple[str, str, str] | None:
     return None
 
 
+def percentile(x, q: float) -> float:
+    """``numpy.percentile(x, q)`` (its default ``linear`` method, the same bits) of a 1-D array,
+    from one partition at the lower order statistic — numpy's partitions at four (both
+    neighbours, the ends, for its NaN check), about six times the work on a run's 60 000
+    samples. NaN if ``x`` holds a NaN, as numpy."""
+    x = np.asarray(x, dtype=float).ravel()
+    n = x.size
+    if n == 0:
+        return float(np.percentile(x, q))  # numpy's own error / warning
+    quantile = np.true_divide(q, 100)
+    virtual = (n - 1) * quantile  # Hyndman & Fan's 7th, as numpy computes it
+    lo = int(min(max(np.floor(virtual), 0), n - 1))
+    hi = min(lo + 1, n - 1)
+    if np.isnan(x).any():
+        return math.nan
+    part = np.partition(x, lo)
+    a = part[lo]
+    b = part[lo + 1:].min() if hi > lo else a
+    t = virtual - np.floor(virtual) if 0 <= virtual <= n - 1 else 0.0
+    diff = b - a
+    return float(b - diff * (1 - t) if t >= 0.5 else a + diff * t)
+
+
 def pointing_kpis(error_rad: np.ndarray, suffix: str = "") -> dict:
     """RMS, 95th percentile and maximum pointing error [deg], and the time fraction within 0.2°.
 
@@ -152,7 +177,7 @@ def pointing_kpis(error_rad: np.ndarray, suffix: str = "") -> dict:
         return {}
     return {
         f"pointing_error_rms{suffix}_deg": float(np.sqrt(np.mean(err**2))),
-        f"pointing_error_p95{suffix}_deg": float(np.percentile(err, 95)),
+        f"pointing_error_p95{suffix}_deg": percentile(err, 95),
         f"pointing_error_max{suffix}_deg": float(np.max(err)),
         f"time_within_0_2deg{suffix}_fraction": float(np.mean(err <= POINTING_LIMIT_DEG)),
     }

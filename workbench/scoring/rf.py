@@ -29,6 +29,7 @@ from __future__ import annotations
 import numpy as np
 
 from workbench.components import bus as B
+from workbench.scoring.kpi import percentile
 
 
 def recorded_columns(stages) -> dict[str, int]:
@@ -118,7 +119,7 @@ def rf_kpis(t, error_rad, tx, values: dict[str, np.ndarray], beacon_cfg, t_lock=
     loss = np.interp(err, grid, ant.peak_gain_dbi - np.asarray(ant.gain_dbi(grid)))
     if loss.size:
         out["rf_pointing_loss_mean_db"] = float(np.mean(loss))
-        out["rf_pointing_loss_p95_db"] = float(np.percentile(loss, 95))
+        out["rf_pointing_loss_p95_db"] = percentile(loss, 95)
     los = np.stack([values[f"los_{j}"] for j in range(3)], -1)
     rpy = np.stack([values[f"rpy_{j}"] for j in range(3)], -1)
     from workbench.models.rf import link_of
