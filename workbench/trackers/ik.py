@@ -119,7 +119,7 @@ SPEC = Spec(params=Fields(sat=SAT_SIZE, site=3, keyhole=1, slew=1, dt=1, install
                           centre=1),
             state=Fields(ref=3, init=1, acquired=1, in_keyhole=1, hold=1, rpy=3, target=6,
                          rpy2=3, plus=3, los=3, disp=3, count=1, aim=3, vref=3, tprev=3,
-                         unwind=1),
+                         unwind=1, los_h=1, los_el=1, los_az=1),
             ints=Fields(geometry_every=1),
             inputs=(Input("attitude", 3, "sensors.{attitude}", optional=True,
                           columns=("roll", "pitch", "yaw")),
@@ -144,7 +144,8 @@ recomputations of the predicted line of sight (0: once, the geometry the termina
 fixed). Limits: ``vmax`` the reference's rate bound, ``amax`` its acceleration bound (``inf``:
 none), ``lo``/``hi`` the soft limits (``∓inf``: none), ``wrap`` the cable wrap's half range (0:
 none) about ``centre`` [rad]; state ``vref`` the reference's rate, ``tprev`` the last target,
-``unwind`` the unwind latch."""
+``unwind`` the unwind latch; ``los_h``, ``los_el``, ``los_az`` the predicted line of sight's
+horizontal length, elevation and azimuth (computed with it, for the RF offset)."""
 P, S, I = SPEC.P, SPEC.S, SPEC.I
 
 
@@ -163,6 +164,9 @@ def tracker_step(f, i, s, bus, k):
         lat, lon = site_after_displacement_nb(f[P.site], f[P.site + 1], s[S.disp], s[S.disp + 1])
         line_of_sight_nb(f[P.sat:P.sat + SAT_SIZE], bus[B.TIME], lat, lon,
                          f[P.site + 2] + s[S.disp + 2], s[S.los:S.los + 3])
+        e, n, u = s[S.los], s[S.los + 1], s[S.los + 2]  # its azimuth and elevation, for RF
+        h = math.hypot(e, n)
+        s[S.los_h], s[S.los_el], s[S.los_az] = h, math.atan2(u, h), math.atan2(e, n)
     s[S.count] += 1.0
     if s[S.init] == 0.0:
         for c in range(3):
@@ -179,10 +183,8 @@ def tracker_step(f, i, s, bus, k):
     o = i[I.offset]
     if o >= 0:  # the RF tracker's offset, in local-level angles about the predicted direction
         los = s[S.aim:S.aim + 3]
-        e, n, u = s[S.los], s[S.los + 1], s[S.los + 2]
-        h = math.hypot(e, n)
-        el_p = math.atan2(u, h) + bus[o + 1]
-        az_p = math.atan2(e, n) + bus[o] / max(h, 1e-9)  # h = cos(el) for a unit vector
+        el_p = s[S.los_el] + bus[o + 1]
+        az_p = s[S.los_az] + bus[o] / max(s[S.los_h], 1e-9)  # h = cos(el) for a unit vector
         ce = math.cos(el_p)
         los[0], los[1], los[2] = ce * math.sin(az_p), ce * math.cos(az_p), math.sin(el_p)
     qa = i[I.quaternion]  # the estimator's attitude as a quaternion: its rotation without trig
