@@ -210,7 +210,7 @@ class _Run:
         consumes its rows within :meth:`advance`, before the next run writes them)."""
         from workbench.models import kinematics as kin
         from workbench.scoring.estimates import scored_groups
-        from workbench.sim.dispatch import step_table
+        from workbench.sim.dispatch import step_table, view_table
 
         cfg = scenario.config
         self.cfg, self.keep, self.log_path = cfg, keep, log_path
@@ -249,6 +249,8 @@ class _Run:
         self.bus = np.zeros(layout.size)
         self.ring = np.zeros((self.latency + 1, 3))
         self.steps = step_table([st.step for st in stages])
+        # the stages' arrays are the same objects for the whole run: their addresses once
+        self.views = view_table([(st.f, st.i, st.s) for st in stages])
         self.every = np.array([st.every for st in stages], dtype=np.int64)
         # Neither logged nor kept: a narrow record of what the KPIs read (time, torque, pointing
         # error) — a whole bus row per step would be ~20 times the memory traffic.
@@ -307,11 +309,10 @@ class _Run:
                 ) -> None:
         """Run ``n`` plant steps from ``k0`` (after :meth:`prepare`); ``clock`` times the
         compiled chunk apart from the Python work around it."""
-        from workbench.sim.dispatch import view_table
         from workbench.sim.loop import run_chunk
 
         plant = self.plant
-        views = view_table([(st.f, st.i, st.s) for st in self.stages])
+        views = self.views
         status = self.status
         status[0] = -1
         # (mypy does not see the call signature of numba's compiled dispatcher)
