@@ -112,16 +112,24 @@ def rf_kpis(t, error_rad, tx, values: dict[str, np.ndarray], beacon_cfg, t_lock=
     if not t.size:
         return out
     err = np.asarray(error_rad, dtype=float)[track]
-    # the exact pattern on a grid of 4001 angles up to the largest error, interpolated: the
-    # pattern is smooth at that spacing (the main lobe is ~10⁴ grid steps wide for errors within
-    # it), and evaluating it at every sample costs ~0.5 µs each
-    grid = np.linspace(0.0, max(float(np.max(err, initial=0.0)), 1e-9), 4001)
-    loss = np.interp(err, grid, ant.peak_gain_dbi - np.asarray(ant.gain_dbi(grid)))
+    # the exact pattern on a uniform grid of 1025 angles up to the largest error, interpolated
+    # linearly (by the grid's index, no search): the pattern is smooth at that spacing — near the
+    # boresight the loss is ≈ 12·(θ/θ_3dB)² dB, whose interpolation error is below
+    # 12/θ_3dB²·Δθ²/4, ~10⁻⁷ dB for errors within the main lobe — and evaluating it at every
+    # sample costs ~0.5 µs each
+    top = max(float(np.max(err, initial=0.0)), 1e-9)
+    grid = np.linspace(0.0, top, 1025)
+    table = ant.peak_gain_dbi - np.asarray(ant.gain_dbi(grid))
+    step = grid[1] - grid[0]
+    j = np.minimum((err / step).astype(np.intp), grid.size - 2)
+    loss = table[j] + (err - grid[j]) / step * (table[j + 1] - table[j])
     if loss.size:
         out["rf_pointing_loss_mean_db"] = float(np.mean(loss))
         out["rf_pointing_loss_p95_db"] = percentile(loss, 95)
-    los = np.stack([values[f"los_{j}"] for j in range(3)], -1)
-    rpy = np.stack([values[f"rpy_{j}"] for j in range(3)], -1)
+    los = rpy = None  # the true geometry per sample: only a blockage map needs it
+    if beacon_cfg.blockage:
+        los = np.stack([values[f"los_{j}"] for j in range(3)], -1)
+        rpy = np.stack([values[f"rpy_{j}"] for j in range(3)], -1)
     from workbench.models.rf import link_of
 
     loss_db = obstruction_loss_db(t, los, rpy, beacon_cfg)

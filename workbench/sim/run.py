@@ -345,9 +345,9 @@ class _Run:
         self.times.append(rows_[:, c[B.TIME]].copy())
         self.txs.append(part["tx"])
         if self.health:
-            self.healths.append(rows_[:, [c[h[1]] for h in self.health]].copy())
+            self.healths.append(rows_[:, [c[h[1]] for h in self.health]])  # a gather: already a copy
         if self.rf:
-            self.rf_values.append(rows_[:, [c[col] for col in self.rf.values()]].copy())
+            self.rf_values.append(rows_[:, [c[col] for col in self.rf.values()]])
         if self.unwind is not None:
             self.unwinds.append(rows_[:, c[self.unwind]].copy())
         if plant.has_stops:
