@@ -454,7 +454,8 @@ def _track(n, tn, yaw0, v, t_start, duration, peak, yaw_before, p_start, p_end, 
     ``ψ, cos ψ, sin ψ`` (a straight leg's heading is constant: its cosine and sine are not
     computed again)."""
     two_pi = 2.0 * math.pi
-    k = np.searchsorted(t_start, tn, side="right") - 1  # last turn started, -1 if none
+    # the last turn started, -1 if none (before the first turn, e.g. a ship's: no search)
+    k = -1 if tn < t_start[0] else np.searchsorted(t_start, tn, side="right") - 1
     inside = False
     psi, psi_rate, psi_acc = yaw0, 0.0, 0.0
     lx, ly, t_from = 0.0, 0.0, 0.0  # straight legs: from the origin before the first turn
