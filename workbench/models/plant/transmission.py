@@ -50,7 +50,7 @@ import numba as nb
 import numpy as np
 
 import workbench._numba_cache  # noqa: F401  (before any @njit: the one cache mechanism)
-from workbench.models.plant.friction import has_stiction, kinetic_friction
+from workbench.models.plant.friction import STICK_SLIP, has_stiction, kinetic_friction
 
 # Columns of the packed per-axis table.
 (T_ON, T_IJM, T_JMA, T_IJH, T_JH, T_K, T_C, T_BETA, T_K1, T_C1, T_IJ1, T_ON1, T_K2, T_C2, T_IJ2,
@@ -235,6 +235,84 @@ _rk4_rare = nb.njit(cache=True)(_rk4_py)
 
 
 @nb.njit(cache=True, inline="always")
+def _slope(t, a, b, m, v, modes):
+    """The accelerations' linear part at the state increment ``v`` (``A·v`` without the inputs,
+    the friction's constant and the play's offset)."""
+    contact, _, stuck = m
+    ts = 0.0
+    if contact != 0.0:
+        ts = t[a, T_K] * (v[0] - v[2]) + t[a, T_C] * (v[1] - v[3])
+    t1, t2, a1, a2 = 0.0, 0.0, 0.0, 0.0
+    if modes:
+        t1 = _mode_torque(t, a, T_K1, v[2], v[3], v[4], v[5])
+        t2 = _mode_torque(t, a, T_K2, v[2], v[3], v[6], v[7])
+        a1 = t1 * t[a, T_IJ1]
+        a2 = t2 * t[a, T_IJ2]
+    ah = 0.0
+    if stuck == 0.0:
+        ah = (ts - t1 - t2 - b * v[3]) * t[a, T_IJH]
+    return -ts * t[a, T_IJM], ah, a1, a2
+
+
+@nb.njit(cache=True, inline="always")
+def _rate(v, acc, modes):
+    """``ẏ`` from the state (or increment) ``v`` and its accelerations ``acc``."""
+    if not modes:
+        return (v[1], acc[0], v[3], acc[1], 0.0, 0.0, 0.0, 0.0)
+    return (v[1], acc[0], v[3], acc[1], v[5], acc[2], v[7], acc[3])
+
+
+@nb.njit(cache=True, inline="always")
+def _taylor(t, a, law, fr, m, u, y, modes):
+    """The coefficients ``(d₁, d₂/2, d₃/6, d₄/24)`` of the RK4 step from ``y`` as a polynomial in
+    its length ``x``, ``y + x·d₁ + x²·d₂/2 + x³·d₃/6 + x⁴·d₄/24`` (``d₁ = ẏ(y)``, ``d_{j+1} =
+    A·d_j``): RK4 on an affine ODE is exactly its fourth-order Taylor polynomial. With the
+    stick-slip law the mode's dynamics are affine (the friction a constant ``s·T_c``)."""
+    d1 = _rate(y, _accel(t, a, law, fr, m, u, y, modes), modes)
+    d2 = _rate(d1, _slope(t, a, fr[0], m, d1, modes), modes)
+    d3 = _rate(d2, _slope(t, a, fr[0], m, d2, modes), modes)
+    d4 = _rate(d3, _slope(t, a, fr[0], m, d3, modes), modes)
+    return (d1,
+            (0.5 * d2[0], 0.5 * d2[1], 0.5 * d2[2], 0.5 * d2[3], 0.5 * d2[4], 0.5 * d2[5],
+             0.5 * d2[6], 0.5 * d2[7]),
+            (d3[0] / 6.0, d3[1] / 6.0, d3[2] / 6.0, d3[3] / 6.0, d3[4] / 6.0, d3[5] / 6.0,
+             d3[6] / 6.0, d3[7] / 6.0),
+            (d4[0] / 24.0, d4[1] / 24.0, d4[2] / 24.0, d4[3] / 24.0, d4[4] / 24.0, d4[5] / 24.0,
+             d4[6] / 24.0, d4[7] / 24.0))
+
+
+@nb.njit(cache=True, inline="always")
+def _horner(y, c, i, x):
+    return y[i] + x * (c[0][i] + x * (c[1][i] + x * (c[2][i] + x * c[3][i])))
+
+
+@nb.njit(cache=True, inline="always")
+def _dhorner(c, i, x):
+    return c[0][i] + x * (2.0 * c[1][i] + x * (3.0 * c[2][i] + x * 4.0 * c[3][i]))
+
+
+@nb.njit(cache=True, inline="always")
+def _poly(y, c, x, modes):
+    """The RK4 step of length ``x`` from ``y`` with the coefficients ``c`` of :func:`_taylor`."""
+    q0, w0 = _horner(y, c, 0, x), _horner(y, c, 1, x)
+    q1, w1 = _horner(y, c, 2, x), _horner(y, c, 3, x)
+    if not modes:
+        return (q0, w0, q1, w1, y[4], y[5], y[6], y[7])
+    return (q0, w0, q1, w1, _horner(y, c, 4, x), _horner(y, c, 5, x), _horner(y, c, 6, x),
+            _horner(y, c, 7, x))
+
+
+@nb.njit(cache=True, inline="always")
+def _advance(lin, t, a, law, fr, m, u, y, c, x):
+    """The RK4 step of length ``x`` from ``y``: through the Taylor coefficients ``c`` when the
+    mode is affine (``lin``), else by its stages."""
+    modes = t[a, T_ON1] != 0.0 or t[a, T_ON2] != 0.0
+    if lin:
+        return _poly(y, c, x, modes)
+    return _rk4_rare(t, a, law, fr, m, u, y, x)
+
+
+@nb.njit(cache=True, inline="always")
 def _event(kind, t, a, y, m, u, Ts):
     """The value of event ``kind``'s function at ``y`` (it has happened once > 0; the stop: ≥ 0)."""
     if kind <= E_LEAVE_NEG:
@@ -271,8 +349,8 @@ def _smooth(f, t, a, y, m, u, Ts):
     return _event(E_STOP if f == 4 else E_BREAK, t, a, y, m, u, Ts)
 
 
-@nb.njit(cache=True)
-def _root(f, sign, closed, t, a, law, fr, m, u, y, h, g_lo, g_hi):
+@nb.njit(cache=True, inline="always")
+def _root(f, sign, closed, lin, t, a, law, fr, m, u, y, c, h, g_lo, g_hi):
     """Step length in (0, h] at which ``sign·_smooth(f)`` turns positive (``closed``: reaches
     zero) from ``g_lo ≤ 0`` at 0 to ``g_hi`` at ``h`` (Illinois regula falsi on the RK4 step
     length); the returned end of the bracket is on the side where it has."""
@@ -285,7 +363,7 @@ def _root(f, sign, closed, t, a, law, fr, m, u, y, h, g_lo, g_hi):
         x = (lo * g_hi - hi * g_lo) / (g_hi - g_lo)
         if not (lo < x < hi):
             x = 0.5 * (lo + hi)
-        g = sign * _smooth(f, t, a, _rk4_rare(t, a, law, fr, m, u, y, x), m, u, fr[2])
+        g = sign * _smooth(f, t, a, _advance(lin, t, a, law, fr, m, u, y, c, x), m, u, fr[2])
         if g > 0.0 or (closed and g == 0.0):
             hi, g_hi = x, g
             if side == 1:
@@ -301,27 +379,92 @@ def _root(f, sign, closed, t, a, law, fr, m, u, y, h, g_lo, g_hi):
     return hi
 
 
-@nb.njit(cache=True)
-def _locate(kind, t, a, law, fr, m, u, y, h, y_end):
+@nb.njit(cache=True, inline="always")
+def _dpoly(c, x, modes):
+    """The rates ``d/dx`` of :func:`_poly`'s state."""
+    return _dhorner(c, 0, x), _dhorner(c, 1, x), _dhorner(c, 2, x), _dhorner(c, 3, x), \
+        (_dhorner(c, 4, x) if modes else 0.0), (_dhorner(c, 5, x) if modes else 0.0), \
+        (_dhorner(c, 6, x) if modes else 0.0), (_dhorner(c, 7, x) if modes else 0.0)
+
+
+@nb.njit(cache=True, inline="always")
+def _dsmooth(f, t, a, dy, m):
+    """The derivative of :func:`_smooth` ``f`` (``f ≤ 4``: those linear in the state) along the
+    state's rate ``dy``."""
+    if f <= 3:
+        dp = dy[0] - dy[2]
+        v = dp if f == 0 or f == 2 else t[a, T_K] * dp + t[a, T_C] * (dy[1] - dy[3])
+        return v if f <= 1 else -v
+    return -dy[3] * m[1]
+
+
+@nb.njit(cache=True, inline="always")
+def _newton(f, sign, closed, t, a, m, u, Ts, y, c, modes, h, g_lo, g_hi):
+    """:func:`_root` for an affine mode (the RK4 step a quartic in its length, :func:`_taylor`)
+    and a piece linear in the state (``f ≤ 4``): Newton steps from the secant, kept inside the
+    bracket (else bisection), the bracket closed across the root once a step is below the
+    tolerance. The same answer: the bracket's end on the side where it has happened, its width at
+    most the tolerance."""
+    lo, hi = 0.0, h
+    tol = LOCATE_TOLERANCE * h
+    x = (lo * g_hi - hi * g_lo) / (g_hi - g_lo)
+    if not (lo < x < hi):
+        x = 0.5 * (lo + hi)
+    for _ in range(_ROOT_ITERATIONS):
+        g = sign * _smooth(f, t, a, _poly(y, c, x, modes), m, u, Ts)
+        happened = g > 0.0 or (closed and g == 0.0)
+        if happened:
+            hi = x
+        else:
+            lo = x
+        if hi - lo <= tol:
+            break
+        xn = x - g / (sign * _dsmooth(f, t, a, _dpoly(c, x, modes), m))
+        if abs(xn - x) < 0.5 * tol:  # converged: the next point just across the root
+            xn = x - 0.5 * tol if happened else x + 0.5 * tol
+        if not (lo < xn < hi):
+            xn = 0.5 * (lo + hi)
+        x = xn
+    return hi
+
+
+@nb.njit(cache=True, inline="always")
+def _locate(kind, lin, t, a, law, fr, m, u, y, c, h, y_end):
     """Step length in (0, h] at which event ``kind`` happens from ``y`` (``y_end``: the state after
     ``h``), on the side where it has. A flank's ``g = min(p, k·p + c·ṗ)`` is located through its
     smooth pieces (a root finder converges slowly across the kink of the minimum): contact begins
     at the later of their upward crossings, ends at the earlier of their downward ones."""
     Ts = fr[2]
+    modes = t[a, T_ON1] != 0.0 or t[a, T_ON2] != 0.0
     if kind >= E_STOP:
         f = 4 if kind == E_STOP else 5
-        return _root(f, 1.0, kind == E_STOP, t, a, law, fr, m, u, y, h,
+        if lin and f == 4:
+            return _newton(f, 1.0, True, t, a, m, u, Ts, y, c, modes, h,
+                           _smooth(f, t, a, y, m, u, Ts), _smooth(f, t, a, y_end, m, u, Ts))
+        return _root(f, 1.0, kind == E_STOP, lin, t, a, law, fr, m, u, y, c, h,
                      _smooth(f, t, a, y, m, u, Ts), _smooth(f, t, a, y_end, m, u, Ts))
     f0 = 0 if kind == E_ENTER_POS or kind == E_LEAVE_POS else 2
     entering = kind <= E_ENTER_NEG
     sign = 1.0 if entering else -1.0
     x = 0.0 if entering else h
-    for f in (f0, f0 + 1):
+    found = False
+    # entering: p (the flanks meet) usually crosses last; leaving: k·p + c·ṗ (the torque)
+    # usually first. That piece first: the other's root is needed only if it is later (entering)
+    # or earlier (leaving) than the first's.
+    for f in ((f0, f0 + 1) if entering else (f0 + 1, f0)):
         g0 = sign * _smooth(f, t, a, y, m, u, Ts)
         g1 = sign * _smooth(f, t, a, y_end, m, u, Ts)
         if g1 > 0.0 and g0 <= 0.0:  # this piece crosses in the step
-            r = _root(f, sign, False, t, a, law, fr, m, u, y, h, g0, g1)
+            if found:
+                gx = sign * _smooth(f, t, a, _advance(lin, t, a, law, fr, m, u, y, c, x), m, u, Ts)
+                if (gx > 0.0) == entering:  # it crossed before x (entering), after x (leaving)
+                    continue
+            if lin:
+                r = _newton(f, sign, False, t, a, m, u, Ts, y, c, modes, h, g0, g1)
+            else:
+                r = _root(f, sign, False, lin, t, a, law, fr, m, u, y, c, h, g0, g1)
             x = max(x, r) if entering else min(x, r)
+            found = True
     return x if x > 0.0 else h
 
 
@@ -359,14 +502,19 @@ def _friction_mode(t, a, y, contact, ul, Ts, stiction):
 
 
 @nb.njit(cache=True)
-def _segmented(t, a, law, fr, contact, sf, stuck, u, y, h, y1):
+def _segmented(t, a, law, fr, contact, sf, stuck, u, y, h, y1, c):
     """The step from ``y`` split at its located events (``y1``: the unsplit step's end); returns
     ``(y(h), contact)``."""
     stiction = has_stiction(law)
+    lin = law == STICK_SLIP
+    modes = t[a, T_ON1] != 0.0 or t[a, T_ON2] != 0.0
     rest = h
     for seg in range(MAX_SEGMENTS):
         m = (contact, sf, stuck)
-        if seg > 0:
+        if lin and seg > 0:
+            c = _taylor(t, a, law, fr, m, u, y, modes)
+            y1 = _poly(y, c, rest, modes)
+        elif seg > 0:
             y1 = _rk4_rare(t, a, law, fr, m, u, y, rest)
         e1, e2, e3 = _kinds(t, a, stiction, contact, stuck)
         first, x_first = -1, rest
@@ -375,12 +523,12 @@ def _segmented(t, a, law, fr, contact, sf, stuck, u, y, h, y1):
                 continue
             g = _event(kind, t, a, y1, m, u, fr[2])
             if _happened(kind, g):
-                x = _locate(kind, t, a, law, fr, m, u, y, rest, y1)
+                x = _locate(kind, lin, t, a, law, fr, m, u, y, c, rest, y1)
                 if first < 0 or x < x_first:
                     first, x_first = kind, x
         if first < 0:
             return y1, contact
-        y = _rk4_rare(t, a, law, fr, m, u, y, x_first)
+        y = _advance(lin, t, a, law, fr, m, u, y, c, x_first)
         rest -= x_first
         if first == E_ENTER_POS:
             contact = 1.0
@@ -423,13 +571,20 @@ def transmission_step(t, a, s, x, law, b, Tc, Ts, width, tau, alpha, t_ext, h):
     stiction = has_stiction(law)
     sf, stuck = _friction_mode(t, a, y, contact, u[1], Ts, stiction)
     m = (contact, sf, stuck)
-    y1 = _rk4(t, a, law, fr, m, u, y, h)
+    modes = t[a, T_ON1] != 0.0 or t[a, T_ON2] != 0.0
+    if law == STICK_SLIP:
+        c = _taylor(t, a, law, fr, m, u, y, modes)
+        y1 = _poly(y, c, h, modes)
+    else:
+        z = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+        c = (z, z, z, z)
+        y1 = _rk4(t, a, law, fr, m, u, y, h)
     e1, e2, e3 = _kinds(t, a, stiction, contact, stuck)
     hit = ((e1 >= 0 and _happened(e1, _event(e1, t, a, y1, m, u, Ts)))
            or (e2 >= 0 and _happened(e2, _event(e2, t, a, y1, m, u, Ts)))
            or (e3 >= 0 and _happened(e3, _event(e3, t, a, y1, m, u, Ts))))
     if hit:
-        y1, contact = _segmented(t, a, law, fr, contact, sf, stuck, u, y, h, y1)
+        y1, contact = _segmented(t, a, law, fr, contact, sf, stuck, u, y, h, y1, c)
         s[a, S_CONTACT] = contact
     s[a, S_QM], s[a, S_WM] = y1[0], y1[1]
     x[a], x[3 + a] = y1[2], y1[3]
