@@ -264,42 +264,36 @@ def _rate(v, acc, modes):
 
 @nb.njit(cache=True, inline="always")
 def _taylor(t, a, law, fr, m, u, y, modes):
-    """The coefficients ``(d₁, d₂/2, d₃/6, d₄/24)`` of the RK4 step from ``y`` as a polynomial in
-    its length ``x``, ``y + x·d₁ + x²·d₂/2 + x³·d₃/6 + x⁴·d₄/24`` (``d₁ = ẏ(y)``, ``d_{j+1} =
-    A·d_j``): RK4 on an affine ODE is exactly its fourth-order Taylor polynomial. With the
-    stick-slip law the mode's dynamics are affine (the friction a constant ``s·T_c``)."""
+    """The derivatives ``(d₁, d₂, d₃, d₄)`` (``d₁ = ẏ(y)``, ``d_{j+1} = A·d_j``) of the RK4 step
+    from ``y`` as a polynomial in its length ``x``, ``y + x·d₁ + x²·d₂/2 + x³·d₃/6 + x⁴·d₄/24``:
+    RK4 on an affine ODE is exactly its fourth-order Taylor polynomial. With the stick-slip law
+    the mode's dynamics are affine (the friction a constant ``s·T_c``)."""
     d1 = _rate(y, _accel(t, a, law, fr, m, u, y, modes), modes)
     d2 = _rate(d1, _slope(t, a, fr[0], m, d1, modes), modes)
     d3 = _rate(d2, _slope(t, a, fr[0], m, d2, modes), modes)
-    d4 = _rate(d3, _slope(t, a, fr[0], m, d3, modes), modes)
-    return (d1,
-            (0.5 * d2[0], 0.5 * d2[1], 0.5 * d2[2], 0.5 * d2[3], 0.5 * d2[4], 0.5 * d2[5],
-             0.5 * d2[6], 0.5 * d2[7]),
-            (d3[0] / 6.0, d3[1] / 6.0, d3[2] / 6.0, d3[3] / 6.0, d3[4] / 6.0, d3[5] / 6.0,
-             d3[6] / 6.0, d3[7] / 6.0),
-            (d4[0] / 24.0, d4[1] / 24.0, d4[2] / 24.0, d4[3] / 24.0, d4[4] / 24.0, d4[5] / 24.0,
-             d4[6] / 24.0, d4[7] / 24.0))
+    return d1, d2, d3, _rate(d3, _slope(t, a, fr[0], m, d3, modes), modes)
 
 
 @nb.njit(cache=True, inline="always")
-def _horner(y, c, i, x):
-    return y[i] + x * (c[0][i] + x * (c[1][i] + x * (c[2][i] + x * c[3][i])))
-
-
-@nb.njit(cache=True, inline="always")
-def _dhorner(c, i, x):
-    return c[0][i] + x * (2.0 * c[1][i] + x * (3.0 * c[2][i] + x * 4.0 * c[3][i]))
+def _quartic(g0, g1, g2, g3, g4, x):
+    """``g₀ + x·g₁ + x²·g₂/2 + x³·g₃/6 + x⁴·g₄/24``."""
+    return g0 + x * (g1 + 0.5 * x * (g2 + (1.0 / 3.0) * x * (g3 + 0.25 * x * g4)))
 
 
 @nb.njit(cache=True, inline="always")
 def _poly(y, c, x, modes):
-    """The RK4 step of length ``x`` from ``y`` with the coefficients ``c`` of :func:`_taylor`."""
-    q0, w0 = _horner(y, c, 0, x), _horner(y, c, 1, x)
-    q1, w1 = _horner(y, c, 2, x), _horner(y, c, 3, x)
+    """The RK4 step of length ``x`` from ``y`` with the derivatives ``c`` of :func:`_taylor`."""
+    d1, d2, d3, d4 = c
+    q0, w0 = _quartic(y[0], d1[0], d2[0], d3[0], d4[0], x), \
+        _quartic(y[1], d1[1], d2[1], d3[1], d4[1], x)
+    q1, w1 = _quartic(y[2], d1[2], d2[2], d3[2], d4[2], x), \
+        _quartic(y[3], d1[3], d2[3], d3[3], d4[3], x)
     if not modes:
         return (q0, w0, q1, w1, y[4], y[5], y[6], y[7])
-    return (q0, w0, q1, w1, _horner(y, c, 4, x), _horner(y, c, 5, x), _horner(y, c, 6, x),
-            _horner(y, c, 7, x))
+    return (q0, w0, q1, w1, _quartic(y[4], d1[4], d2[4], d3[4], d4[4], x),
+            _quartic(y[5], d1[5], d2[5], d3[5], d4[5], x),
+            _quartic(y[6], d1[6], d2[6], d3[6], d4[6], x),
+            _quartic(y[7], d1[7], d2[7], d3[7], d4[7], x))
 
 
 @nb.njit(cache=True, inline="always")
@@ -380,17 +374,9 @@ def _root(f, sign, closed, lin, t, a, law, fr, m, u, y, c, h, g_lo, g_hi):
 
 
 @nb.njit(cache=True, inline="always")
-def _dpoly(c, x, modes):
-    """The rates ``d/dx`` of :func:`_poly`'s state."""
-    return _dhorner(c, 0, x), _dhorner(c, 1, x), _dhorner(c, 2, x), _dhorner(c, 3, x), \
-        (_dhorner(c, 4, x) if modes else 0.0), (_dhorner(c, 5, x) if modes else 0.0), \
-        (_dhorner(c, 6, x) if modes else 0.0), (_dhorner(c, 7, x) if modes else 0.0)
-
-
-@nb.njit(cache=True, inline="always")
 def _dsmooth(f, t, a, dy, m):
-    """The derivative of :func:`_smooth` ``f`` (``f ≤ 4``: those linear in the state) along the
-    state's rate ``dy``."""
+    """The linear part of :func:`_smooth` ``f`` (``f ≤ 4``: those affine in the state) at the
+    increment ``dy``."""
     if f <= 3:
         dp = dy[0] - dy[2]
         v = dp if f == 0 or f == 2 else t[a, T_K] * dp + t[a, T_C] * (dy[1] - dy[3])
@@ -405,13 +391,18 @@ def _newton(f, sign, closed, t, a, m, u, Ts, y, c, modes, h, g_lo, g_hi):
     bracket (else bisection), the bracket closed across the root once a step is below the
     tolerance. The same answer: the bracket's end on the side where it has happened, its width at
     most the tolerance."""
+    # the piece along the step: sign·(γ₀ + x·γ₁ + x²·γ₂/2 + x³·γ₃/6 + x⁴·γ₄/24)
+    d1, d2, d3, d4 = c
+    g0 = sign * _smooth(f, t, a, y, m, u, Ts)
+    g1, g2 = sign * _dsmooth(f, t, a, d1, m), sign * _dsmooth(f, t, a, d2, m)
+    g3, g4 = sign * _dsmooth(f, t, a, d3, m), sign * _dsmooth(f, t, a, d4, m)
     lo, hi = 0.0, h
     tol = LOCATE_TOLERANCE * h
     x = (lo * g_hi - hi * g_lo) / (g_hi - g_lo)
     if not (lo < x < hi):
         x = 0.5 * (lo + hi)
     for _ in range(_ROOT_ITERATIONS):
-        g = sign * _smooth(f, t, a, _poly(y, c, x, modes), m, u, Ts)
+        g = _quartic(g0, g1, g2, g3, g4, x)
         happened = g > 0.0 or (closed and g == 0.0)
         if happened:
             hi = x
@@ -419,7 +410,7 @@ def _newton(f, sign, closed, t, a, m, u, Ts, y, c, modes, h, g_lo, g_hi):
             lo = x
         if hi - lo <= tol:
             break
-        xn = x - g / (sign * _dsmooth(f, t, a, _dpoly(c, x, modes), m))
+        xn = x - g / (g1 + x * (g2 + 0.5 * x * (g3 + (1.0 / 3.0) * x * g4)))
         if abs(xn - x) < 0.5 * tol:  # converged: the next point just across the root
             xn = x - 0.5 * tol if happened else x + 0.5 * tol
         if not (lo < xn < hi):
@@ -501,7 +492,7 @@ def _friction_mode(t, a, y, contact, ul, Ts, stiction):
     return (1.0 if f > 0.0 else -1.0), 0.0
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, inline="always")
 def _segmented(t, a, law, fr, contact, sf, stuck, u, y, h, y1, c):
     """The step from ``y`` split at its located events (``y1``: the unsplit step's end); returns
     ``(y(h), contact)``."""
