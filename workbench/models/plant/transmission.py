@@ -28,8 +28,14 @@ The shaft torque with the deflection ``δ = θ_m − θ_l`` and the backlash hal
 
 Integration: classical RK4 over the plant step with the mode (contact state, the load's sliding
 direction or stuck) frozen, as :func:`workbench.models.plant.siso.step_axis` does for the rigid
-axis. The events that change the mode are checked at the step's end and located inside it (Illinois
-regula falsi on the RK4 step length, as the stick-slip events of ``siso``): a flank meeting or
+axis. With the stick-slip law the frozen mode is an affine ODE (the friction the constant
+``s·T_c``), on which RK4's step of length ``x`` is exactly the quartic Taylor polynomial
+``y + x·d₁ + x²·d₂/2 + x³·d₃/6 + x⁴·d₄/24`` (``d₁ = ẏ``, ``d_{j+1} = A·d_j``): the step is
+taken in that form, and any sub-step of it costs a polynomial evaluation. The events that change
+the mode are checked at the step's end and located inside it, on the RK4 step length (with the
+stick-slip law by Newton on the event function's quartic, kept in the bracket; with the other laws,
+whose modes are not affine, Illinois regula falsi on RK4 sub-steps as the stick-slip events of
+``siso``), to :data:`LOCATE_TOLERANCE` of the step: a flank meeting or
 leaving contact (``g₊``, ``g₋`` crossing zero), the load's rate reaching zero (it then sticks while
 the net torque on it stays within ``T_s``, or reverses), a stuck load breaking away
 (``|net torque| = T_s``). The step is split there and goes on in the new mode, up to
@@ -385,7 +391,7 @@ def _dsmooth(f, t, a, dy, m):
 
 
 @nb.njit(cache=True, inline="always")
-def _newton(f, sign, closed, t, a, m, u, Ts, y, c, modes, h, g_lo, g_hi):
+def _newton(f, sign, closed, t, a, m, u, Ts, y, c, h, g_lo, g_hi):
     """:func:`_root` for an affine mode (the RK4 step a quartic in its length, :func:`_taylor`)
     and a piece linear in the state (``f ≤ 4``): Newton steps from the secant, kept inside the
     bracket (else bisection), the bracket closed across the root once a step is below the
@@ -393,7 +399,7 @@ def _newton(f, sign, closed, t, a, m, u, Ts, y, c, modes, h, g_lo, g_hi):
     most the tolerance."""
     # the piece along the step: sign·(γ₀ + x·γ₁ + x²·γ₂/2 + x³·γ₃/6 + x⁴·γ₄/24)
     d1, d2, d3, d4 = c
-    g0 = sign * _smooth(f, t, a, y, m, u, Ts)
+    g0 = sign * _smooth(f, t, a, y, m, u, Ts)  # the same linear pieces as _smooth's, at d_j
     g1, g2 = sign * _dsmooth(f, t, a, d1, m), sign * _dsmooth(f, t, a, d2, m)
     g3, g4 = sign * _dsmooth(f, t, a, d3, m), sign * _dsmooth(f, t, a, d4, m)
     lo, hi = 0.0, h
@@ -426,11 +432,10 @@ def _locate(kind, lin, t, a, law, fr, m, u, y, c, h, y_end):
     smooth pieces (a root finder converges slowly across the kink of the minimum): contact begins
     at the later of their upward crossings, ends at the earlier of their downward ones."""
     Ts = fr[2]
-    modes = t[a, T_ON1] != 0.0 or t[a, T_ON2] != 0.0
     if kind >= E_STOP:
         f = 4 if kind == E_STOP else 5
         if lin and f == 4:
-            return _newton(f, 1.0, True, t, a, m, u, Ts, y, c, modes, h,
+            return _newton(f, 1.0, True, t, a, m, u, Ts, y, c, h,
                            _smooth(f, t, a, y, m, u, Ts), _smooth(f, t, a, y_end, m, u, Ts))
         return _root(f, 1.0, kind == E_STOP, lin, t, a, law, fr, m, u, y, c, h,
                      _smooth(f, t, a, y, m, u, Ts), _smooth(f, t, a, y_end, m, u, Ts))
@@ -451,7 +456,7 @@ def _locate(kind, lin, t, a, law, fr, m, u, y, c, h, y_end):
                 if (gx > 0.0) == entering:  # it crossed before x (entering), after x (leaving)
                     continue
             if lin:
-                r = _newton(f, sign, False, t, a, m, u, Ts, y, c, modes, h, g0, g1)
+                r = _newton(f, sign, False, t, a, m, u, Ts, y, c, h, g0, g1)
             else:
                 r = _root(f, sign, False, lin, t, a, law, fr, m, u, y, c, h, g0, g1)
             x = max(x, r) if entering else min(x, r)
