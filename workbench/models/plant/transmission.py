@@ -497,8 +497,8 @@ def _friction_mode(t, a, y, contact, ul, Ts, stiction):
     return (1.0 if f > 0.0 else -1.0), 0.0
 
 
-@nb.njit(cache=True, inline="always")
-def _segmented(t, a, law, fr, contact, sf, stuck, u, y, h, y1, c):
+@nb.njit(cache=True)  # not inlined: its located events inlined into the loop's every axis
+def _segmented(t, a, law, fr, contact, sf, stuck, u, y, h, y1, c):  # took 15 min to compile
     """The step from ``y`` split at its located events (``y1``: the unsplit step's end); returns
     ``(y(h), contact)``."""
     stiction = has_stiction(law)
