@@ -56,8 +56,12 @@ def test_quaternion_rotation_is_scipys_matrix_and_feeds_the_same_ik():
     IK from that rotation equals the IK from the quaternion's Euler angles to rounding."""
     from scipy.spatial.transform import Rotation
 
-    from workbench.models.kinematics_nb import (ikine, ikine_rotation, quaternion_rotation,
-                                                rpy_rotation)
+    from workbench.models.kinematics_nb import (
+        ikine,
+        ikine_rotation,
+        quaternion_rotation,
+        rpy_rotation,
+    )
 
     rng = np.random.default_rng(5)
     los = np.array([0.3, 0.6, 0.5]) / np.linalg.norm([0.3, 0.6, 0.5])

@@ -321,8 +321,16 @@ def test_the_plant_step_grid_is_the_motion_at_those_times_and_chunking_free(tmp_
 def test_rows_one_pass_equals_the_grid_and_body_rates(profile):
     """``WaveMotion.rows`` (one pass) gives the bits of the generic path — the grid samples
     packed with :func:`body_rates` — and the trigonometry is libm's of the same angles."""
-    from workbench.models.vehicle import (ROW_ALPHA, ROW_MEAN_ALPHA, ROW_OMEGA, ROW_RPY,
-                                          ROW_TRIG, ROW_WIDTH, VehicleMotion, body_rates)
+    from workbench.models.vehicle import (
+        ROW_ALPHA,
+        ROW_MEAN_ALPHA,
+        ROW_OMEGA,
+        ROW_RPY,
+        ROW_TRIG,
+        ROW_WIDTH,
+        VehicleMotion,
+        body_rates,
+    )
 
     cfg = {"profile": profile, "speed_m_s": 9.0}
     motion = vh.build(cfg, np.random.default_rng(4))
@@ -332,7 +340,8 @@ def test_rows_one_pass_equals_the_grid_and_body_rates(profile):
     VehicleMotion.rows(motion, k0, n, dt, generic)
     assert np.array_equal(fused, generic)
     rpy, rate, acc = motion.evaluate_grid(k0, n + 1, dt)[:3]
-    w, a = zip(*(body_rates(*rpy[j, :2], *rate[j], *acc[j]) for j in (0, 1, n - 1, n)))
+    w, a = zip(*(body_rates(*rpy[j, :2], *rate[j], *acc[j]) for j in (0, 1, n - 1, n)),
+               strict=True)
     np.testing.assert_array_equal(fused[[0, 1, n - 1], ROW_OMEGA:ROW_OMEGA + 3],
                                   np.array(w)[:3])
     np.testing.assert_array_equal(fused[0, ROW_ALPHA:ROW_ALPHA + 3], a[0])

@@ -11,7 +11,6 @@ from numba import njit
 
 import workbench._numba_cache  # noqa: F401  (the one cache mechanism, before any @njit)
 
-
 SERIES_ANGLE = 1e-2
 """Below this rotation angle [rad] :func:`_qexp` uses its series."""
 

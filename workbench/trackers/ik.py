@@ -138,7 +138,9 @@ installed attitude (static base), the stow pose, the held azimuth's rate limit. 
 reference, flags, the keyhole's held azimuth, scratch for the attitude used and the IK solution (no
 allocation per step), the predicted line of sight (local ENU) and the dead-reckoned displacement
 from the site. Input ``attitude``: absent for ``"installed"``; ``rate``: the estimator's body rate
-(absent for a raw sensor); ``quaternion``: the estimator's attitude as a unit quaternion, when it gives one (the rotation is then built from it, with no sine or cosine; else from the Euler angles); ``velocity``: a GNSS velocity (ENU) to dead-reckon the position on.
+(absent for a raw sensor); ``quaternion``: the estimator's attitude as a unit quaternion, when
+it gives one (the rotation is then built from it, with no sine or cosine; else from the Euler
+angles); ``velocity``: a GNSS velocity (ENU) to dead-reckon the position on.
 ``h``: the feed-forward's difference step. Int ``geometry_every``: tracker steps between
 recomputations of the predicted line of sight (0: once, the geometry the terminal knows is
 fixed). Limits: ``vmax`` the reference's rate bound, ``amax`` its acceleration bound (``inf``:
