@@ -33,9 +33,14 @@ CHECKED := scenarios/paper_validation.toml scenarios/static_station.toml \
            scenarios/estimator_bench.toml scenarios/sensor_faults.toml scenarios/ship_rf_tracking.toml \
            scenarios/cable_wrap.toml
 
+# The tests on two worker processes (pytest-xdist; CI has two cores), a test file to a worker:
+# the files that share a module fixture or an output path keep it to themselves.
+PYTEST_WORKERS ?= 2
+PYTEST := $(BIN)/python -m pytest -n $(PYTEST_WORKERS) --dist loadfile
+
 test: install-test
 	$(BIN)/workbench check $(CHECKED) --baseline scenarios/baseline.json --junit logs/check.xml
-	$(BIN)/python -m pytest
+	$(PYTEST)
 
 # The configuration of each tool is in pyproject.toml ([tool.ruff], [tool.mypy], [tool.importlinter]).
 lint: install-test
@@ -46,7 +51,7 @@ lint: install-test
 # Under a minute (~45 s warm here): the tests marked slow (see the marker in pyproject.toml) are
 # left to `make test`.
 test-fast: install-test
-	$(BIN)/python -m pytest -m "not slow"
+	$(PYTEST) -m "not slow"
 
 clean:
 	rm -rf $(VENV) build *.egg-info

@@ -43,7 +43,6 @@ import math
 from dataclasses import dataclass
 from typing import Annotated, Literal
 
-import numba as nb
 import numpy as np
 from pydantic import Field, model_validator
 
@@ -68,7 +67,7 @@ from controllers.common import (
     wrap,
 )
 from workbench import AXES
-from workbench.components import CONTROLLERS, STEP_SIGNATURE, Fields, Input, Model, Output, Spec
+from workbench.components import CONTROLLERS, Fields, Input, Model, Output, Spec, step_kernel
 from workbench.components.schema import Positive, Section, rad
 from workbench.errors import WorkbenchError
 from workbench.models.kinematics_nb import DH_SIZE, chain_frames, solve_axes
@@ -257,7 +256,7 @@ def law_params(law: CascadeLaw, dh_array) -> dict:
             "axes": np.concatenate(axes)}
 
 
-@nb.njit(STEP_SIGNATURE, cache=True)
+@step_kernel
 def cascade_step(f, i, s, bus, k):
     """Runner step of ``cascade``."""
     first = s[S.init] == 0.0

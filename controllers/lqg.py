@@ -29,7 +29,6 @@ import math
 from dataclasses import dataclass
 from typing import Literal
 
-import numba as nb
 import numpy as np
 
 from controllers.common import (
@@ -57,13 +56,13 @@ from controllers.common import (
 from workbench import AXES
 from workbench.components import (
     CONTROLLERS,
-    STEP_SIGNATURE,
     Fields,
     Input,
     Model,
     Output,
     Scored,
     Spec,
+    step_kernel,
 )
 from workbench.components.schema import NonNegative, Positive, rad
 
@@ -168,7 +167,7 @@ def pack(law: LqgLaw) -> tuple[dict, np.ndarray]:
              "wf": 2.0 * math.pi * law.reference_filter_hz}, np.concatenate(blocks))
 
 
-@nb.njit(STEP_SIGNATURE, cache=True)
+@step_kernel
 def lqg_step(f, i, s, bus, k):
     """Runner step of ``lqg``: Kalman update, LQR law, saturation, prediction; per axis."""
     n = i[I.n]

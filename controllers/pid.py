@@ -26,7 +26,6 @@ import math
 from dataclasses import dataclass
 from typing import Annotated, Literal
 
-import numba as nb
 import numpy as np
 from pydantic import Field, model_validator
 
@@ -54,7 +53,7 @@ from controllers.common import (
     wrap,
 )
 from workbench import AXES
-from workbench.components import CONTROLLERS, STEP_SIGNATURE, Fields, Input, Model, Output, Spec
+from workbench.components import CONTROLLERS, Fields, Input, Model, Output, Spec, step_kernel
 from workbench.components.schema import Fraction, Positive, Section
 
 COLUMNS = tuple(f"{g}_{a}" for g in ("error", "p", "i", "d", "ff") for a in AXES)
@@ -188,7 +187,7 @@ def law_params(law: PidLaw) -> dict:
             "wf": 2.0 * math.pi * law.reference_filter_hz, "axes": np.concatenate(axes)}
 
 
-@nb.njit(STEP_SIGNATURE, cache=True)
+@step_kernel
 def pid_step(f, i, s, bus, k):
     """Runner step of ``pid``: three independent axes."""
     first = s[S.init] == 0.0

@@ -8,8 +8,6 @@ from __future__ import annotations
 import math
 from typing import Literal
 
-import numba as nb
-
 from estimators._joint import (
     FDIR,
     FDIR_STATE,
@@ -26,7 +24,7 @@ from estimators._joint import (
 )
 from estimators._specs import gyro_sample_noise
 from estimators.axis import complementary_gain, complementary_step
-from workbench.components import ESTIMATORS, STEP_SIGNATURE, Fields, Model, Spec
+from workbench.components import ESTIMATORS, Fields, Model, Spec, step_kernel
 from workbench.components.schema import NonNegative, Positive
 from workbench.models.kinematics_nb import DH_SIZE
 
@@ -49,7 +47,7 @@ encoder alone gives the angle, its difference the rate)."""
 P, S, I = SPEC.P, SPEC.S, SPEC.I
 
 
-@nb.njit(STEP_SIGNATURE, cache=True)
+@step_kernel
 def complementary_step_(f, i, s, bus, k):
     """Three independent complementary filters."""
     z_angle, z_rate = joint_measurements(f, P.dh, P.fdir + FP.half, i, I.encoder, I.gyro,

@@ -71,13 +71,13 @@ from estimators.attitude.quaternion import _euler, _qexp, _qmul, _quat_of_euler
 from workbench.components import (
     ESTIMATORS,
     FLAG,
-    STEP_SIGNATURE,
     Fields,
     Input,
     Model,
     Output,
     Scored,
     Spec,
+    step_kernel,
 )
 from workbench.components.schema import NonNegative, Positive, Section
 from workbench.errors import WorkbenchError
@@ -149,7 +149,7 @@ def _normalised(w, x, y, z):
     return w / n, x / n, y / n, z / n
 
 
-@nb.njit(STEP_SIGNATURE, cache=True)
+@step_kernel
 def ins_gyro_step(f, i, s, bus, k):
     """Propagate with the gyro; on an INS sample, correct at the sample's time of validity."""
     dt = f[P.dt]

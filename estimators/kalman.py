@@ -15,7 +15,6 @@ from __future__ import annotations
 import math
 from typing import Literal
 
-import numba as nb
 import numpy as np
 
 from estimators._joint import (
@@ -41,7 +40,7 @@ from estimators.axis import (
     design_kalman,
     kalman_covariance_flat,
 )
-from workbench.components import ESTIMATORS, STEP_SIGNATURE, Fields, Model, Spec
+from workbench.components import ESTIMATORS, Fields, Model, Spec, step_kernel
 from workbench.components.schema import NonNegative, Positive, rad
 from workbench.models.kinematics_nb import DH_SIZE
 
@@ -71,7 +70,7 @@ converged covariance steps and the fault detection's state."""
 P, S, I = SPEC.P, SPEC.S, SPEC.I
 
 
-@nb.njit(STEP_SIGNATURE, cache=True)
+@step_kernel
 def kalman_step(f, i, s, bus, k):
     """Three independent filters, filterpy's recursion, one shared gain sequence; the
     measurements the fault detection leaves out are left out of the update."""

@@ -104,13 +104,13 @@ from estimators._riccati import steady_state
 from workbench.components import (
     ESTIMATORS,
     FLAG,
-    STEP_SIGNATURE,
     Fields,
     Input,
     Model,
     Output,
     Spec,
     bus as B,
+    step_kernel,
 )
 from workbench.components.schema import NonNegative, Positive, Section
 from workbench.errors import WorkbenchError
@@ -553,7 +553,7 @@ def _measure(f, i, s, bus, raw, cn0, M, px, py):
             s[S.phase] = (ph + 1) % 4
 
 
-@nb.njit(STEP_SIGNATURE, cache=True)
+@step_kernel
 def rf_track_step(f, i, s, bus, k):
     """One beacon sample (the component runs at the beacon's rate): the prediction, the level,
     the boresight, the filter, the state machine and the method's measurement."""

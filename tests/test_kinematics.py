@@ -312,6 +312,38 @@ def test_wrap_angle():
     np.testing.assert_allclose(np.sin(w), np.sin(x), atol=1e-12)
 
 
+def _ulps(a, b):
+    """Distance between two doubles in units in the last place of the larger."""
+    if a == b:
+        return 0.0
+    return abs(a - b) / math.ulp(max(abs(a), abs(b)))
+
+
+@settings(max_examples=2000, deadline=None)
+@given(st.floats(allow_nan=False, allow_infinity=False, width=64),
+       st.floats(allow_nan=False, allow_infinity=False, width=64))
+def test_atan2_fast_is_libm_atan2_to_two_ulps(y, x):
+    from workbench.models.angles import atan2_fast
+
+    assert _ulps(atan2_fast(y, x), math.atan2(y, x)) <= 2.0
+
+
+@pytest.mark.parametrize("y, x", [(0.0, 1.0), (-0.0, 1.0), (0.0, -1.0), (-0.0, -1.0), (0.0, 0.0),
+                                  (-0.0, 0.0), (0.0, -0.0), (-0.0, -0.0), (1.0, 0.0), (-1.0, -0.0),
+                                  (math.inf, math.inf), (-math.inf, math.inf), (math.inf, -math.inf),
+                                  (1.0, math.inf), (1.0, -math.inf), (math.inf, 1.0), (1e308, 1e-308),
+                                  (-1e308, -1e-308), (5e-324, 1.0), (1.0, 5e-324), (math.nan, 1.0),
+                                  (1.0, math.nan)])
+def test_atan2_fast_keeps_atan2_at_zeros_infinities_and_nan(y, x):
+    from workbench.models.angles import atan2_fast
+
+    got, want = atan2_fast(y, x), math.atan2(y, x)
+    if math.isnan(want):
+        assert math.isnan(got)
+    else:
+        assert got == want and math.copysign(1.0, got) == math.copysign(1.0, want)
+
+
 # ---------------------------------------------------------------- parameters and errors
 def test_dhparams_frozen_and_read_only():
     dh = k.DHParams.paper(0.7)

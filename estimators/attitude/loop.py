@@ -68,13 +68,13 @@ from estimators.attitude.quaternion import (
 from workbench.components import (
     ESTIMATORS,
     FLAG,
-    STEP_SIGNATURE,
     Fields,
     Input,
     Model,
     Output,
     Scored,
     Spec,
+    step_kernel,
 )
 from workbench.components.schema import Positive, Section
 from workbench.errors import ParameterError, WorkbenchError
@@ -460,7 +460,7 @@ def _waiting(f, i, s, bus, T, G, A):
 # The three steps
 
 
-@nb.njit(STEP_SIGNATURE, cache=True)
+@step_kernel
 def ekf_loop_step(f, i, s, bus, k):
     """``attitude-ekf`` on the base IMU: the replay kernel's sample step, per update."""
     T, G, A, A0, H, TH, GM = _buffers(i, s)
@@ -506,7 +506,7 @@ def ekf_loop_step(f, i, s, bus, k):
             math.sqrt(max(Pm[0, 0], Pm[1, 1])), math.sqrt(Pm[2, 2]) if aligned else np.pi)
 
 
-@nb.njit(STEP_SIGNATURE, cache=True)
+@step_kernel
 def mahony_loop_step(f, i, s, bus, k):
     """``mahony`` on the base IMU: the replay kernel's sample step, per update."""
     T, G, A, A0, H, TH, GM = _buffers(i, s)
@@ -548,7 +548,7 @@ def mahony_loop_step(f, i, s, bus, k):
             st, sh if aligned else np.pi)
 
 
-@nb.njit(STEP_SIGNATURE, cache=True)
+@step_kernel
 def tilt_loop_step(f, i, s, bus, k):
     """``tilt-complementary`` on the base IMU: the replay kernel's sample step, per update."""
     T, G, A, A0, H, TH, GM = _buffers(i, s)

@@ -10,6 +10,7 @@ import numpy as np
 from numba import njit
 
 import workbench._numba_cache  # noqa: F401  (the one cache mechanism, before any @njit)
+from workbench.models.angles import atan2_fast
 
 SERIES_ANGLE = 1e-2
 """Below this rotation angle [rad] :func:`_qexp` uses its series."""
@@ -109,10 +110,10 @@ def _euler(w, x, y, z):
     r10 = 2.0 * (x * y + w * z)
     r00 = 1.0 - 2.0 * (y * y + z * z)
     pitch = np.arcsin(min(1.0, max(-1.0, -r20)))
-    yaw = np.arctan2(r10, r00)
+    yaw = atan2_fast(r10, r00)
     if yaw == -np.pi:
         yaw = np.pi
-    return np.arctan2(r21, r22), pitch, yaw
+    return atan2_fast(r21, r22), pitch, yaw
 
 
 @njit(cache=True, inline="always")

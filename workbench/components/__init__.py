@@ -22,6 +22,7 @@ from workbench.components.contract import (
     Output,
     Scored,
     Spec,
+    step_kernel,
 )
 from workbench.components.registry import (
     CONTROLLERS,
@@ -39,6 +40,6 @@ from workbench.components.registry import (
 from workbench.components.schema import Fraction, NonNegative, Positive, Section, rad
 
 __all__ = ["FLAG", "KINDS", "STEP_FUNCTION", "STEP_SIGNATURE", "Component", "Fields", "Input", "Model",
-           "Output", "Scored", "Spec", "CONTROLLERS", "ESTIMATORS", "FAULTS", "MONITORS",
+           "Output", "Scored", "Spec", "step_kernel", "CONTROLLERS", "ESTIMATORS", "FAULTS", "MONITORS",
            "REGISTRIES", "SENSORS", "TRACKERS", "Registry", "discover", "load_module_file", "load_plugins",
            "Fraction", "NonNegative", "Positive", "Section", "rad"]

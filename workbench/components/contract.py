@@ -39,11 +39,25 @@ import workbench._numba_cache  # noqa: F401  (the one cache mechanism, before an
 STEP_SIGNATURE = types.void(types.float64[::1], types.int64[::1], types.float64[::1],
                             types.float64[::1], types.int64)
 """``step(f, i, s, bus, k)`` of every component: float parameters, int parameters (input and output
-offsets first, see :class:`Spec`), state, the signal bus, the global plant step. Compile it eagerly,
-``@numba.njit(STEP_SIGNATURE, cache=True)``: the loop calls every stage through this one type, so
-it is compiled once and cached for every combination of components."""
+offsets first, see :class:`Spec`), state, the signal bus, the global plant step. The loop calls
+every stage through this one type, so it is compiled once and cached for every combination of
+components. Compile a step with :func:`step_kernel` (or ``@numba.njit(STEP_SIGNATURE)``)."""
 
 STEP_FUNCTION = types.FunctionType(STEP_SIGNATURE)
+
+
+def step_kernel(step: Callable) -> Any:
+    """Compile a component's ``step``: numba's ``njit`` with its disk cache, typed at
+    :data:`STEP_SIGNATURE` when a run first asks for its address
+    (:func:`workbench.sim.dispatch.step_table`), not when its file is imported.
+
+    Every component file is imported to know its configuration section, but a run uses a few of
+    them: a step typed in its decorator would be loaded from numba's cache at import (3–10 ms
+    each, ~80 ms for the shipped components a run does not use). ``@numba.njit(STEP_SIGNATURE)``
+    is as good a step; it is only loaded eagerly."""
+    import numba
+
+    return numba.njit(cache=True)(step)
 
 KINDS = ("sensor", "fault", "estimator", "tracker", "controller", "monitor")
 """Component kinds, in the order their stages run within a plant step (the monitor — the

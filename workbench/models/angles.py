@@ -18,6 +18,24 @@ import workbench._numba_cache  # noqa: F401  (before any @njit: the one cache me
 
 
 @nb.njit(cache=True, inline="always")
+def atan2_fast(y, x):
+    """``math.atan2(y, x)`` to within an ulp or two, at half its cost or less on the loop's
+    arguments: ``atan(y/x)``, shifted by ±π when ``x < 0``, while the ratio is finite; libm's
+    ``atan2`` otherwise (``x = 0``, infinities, NaN). The signs of zeros are ``atan2``'s. The
+    per-step kinematics (inverse kinematics, pointing error, Euler angles of an estimate) call it
+    several times a step, where glibc's ``atan2`` costs 20–25 ns and ``atan`` 9–15 ns."""
+    if x > 0.0:
+        r = y / x
+        if abs(r) < math.inf:
+            return math.atan(r)
+    elif x < 0.0:
+        r = y / x
+        if abs(r) < math.inf:
+            return math.atan(r) + math.copysign(math.pi, y)
+    return math.atan2(y, x)
+
+
+@nb.njit(cache=True, inline="always")
 def wrap(x):
     """``x`` shifted by whole turns into (−π, π] (``x`` itself when already there)."""
     if -math.pi < x <= math.pi:

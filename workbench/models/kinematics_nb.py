@@ -16,7 +16,7 @@ import numpy as np
 
 import workbench._numba_cache  # noqa: F401  (before any @njit: cross-file stale-cache safety)
 from workbench.components import bus as B
-from workbench.models.angles import wrap
+from workbench.models.angles import atan2_fast, wrap
 
 DH_STRIDE = 6
 DH_SIZE = 3 * DH_STRIDE
@@ -111,7 +111,7 @@ def boresight_error_rv(R, Rv, b0, b1, b2, l0, l1, l2):
     w1 = Rv[3] * v0 + Rv[4] * v1 + Rv[5] * v2
     w2 = Rv[6] * v0 + Rv[7] * v1 + Rv[8] * v2
     c0, c1, c2 = w1 * l2 - w2 * l1, w2 * l0 - w0 * l2, w0 * l1 - w1 * l0
-    return w0, w1, w2, math.atan2(math.sqrt(c0 * c0 + c1 * c1 + c2 * c2),
+    return w0, w1, w2, atan2_fast(math.sqrt(c0 * c0 + c1 * c1 + c2 * c2),
                                   w0 * l0 + w1 * l1 + w2 * l2)
 
 
@@ -237,17 +237,22 @@ def ikine_rotation(d_world, R, keyhole, hold, use_hold, out):
     dz = R[2] * d_world[0] + R[5] * d_world[1] + R[8] * d_world[2]
     if out.shape[0] >= 6:  # the line of sight in vehicle axes, for a caller that differentiates
         out[3], out[4], out[5] = dx, dy, dz
-    az = math.atan2(dy, dx)
-    el = math.atan2(dz, math.hypot(dx, dy))
+    # (a unit vector's components: no overflow, so sqrt(x² + y²) in place of hypot's 20 ns)
+    h = math.sqrt(dx * dx + dy * dy)
+    az = atan2_fast(dy, dx)
+    el = atan2_fast(dz, h)
     if el < keyhole:
         out[0], out[1], out[2] = wrap(az), 0.0, wrap(el)
         return el
     q1 = hold if use_hold else az
-    c, s = math.cos(q1 + math.pi / 2), math.sin(q1 + math.pi / 2)
+    if use_hold or h == 0.0:
+        c, s = math.cos(q1 + math.pi / 2), math.sin(q1 + math.pi / 2)
+    else:  # cos(az + π/2) and sin(az + π/2) of the line of sight's own azimuth
+        c, s = -dy / h, dx / h
     u, v = c * dx + s * dy, -s * dx + c * dy
     ca = math.cos(math.pi / 4)
     x1, y1, z1 = u, ca * v + ca * dz, -ca * v + ca * dz
     out[0] = wrap(q1)
-    out[1] = wrap(math.atan2(-x1, y1))
-    out[2] = wrap(math.atan2(math.hypot(x1, y1), z1) + math.pi / 4)
+    out[1] = wrap(atan2_fast(-x1, y1))
+    out[2] = wrap(atan2_fast(math.sqrt(x1 * x1 + y1 * y1), z1) + math.pi / 4)
     return el

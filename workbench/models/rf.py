@@ -26,7 +26,6 @@ from dataclasses import dataclass
 
 import numba as nb
 import numpy as np
-from scipy.special import beta, gamma, jv
 
 import workbench._numba_cache  # noqa: F401  (before any @njit: cross-file stale-cache safety)
 from workbench.components.timebase import whole_periods
@@ -52,6 +51,8 @@ def _num(value, name: str, lo: float = -math.inf, hi: float = math.inf, open_lo:
 
 def _lam(nu: float, u) -> np.ndarray:
     """Λ_ν(u) = Γ(ν+1)(2/u)^ν J_ν(u), 1 at u = 0 (the series' first terms below |u| = 1e-4)."""
+    from scipy.special import gamma, jv  # here: scipy.special costs ~0.1 s to import
+
     u = np.abs(np.asarray(u, dtype=float))
     small = u < 1e-4
     us = np.where(small, 1.0, u)
@@ -181,12 +182,16 @@ class Panel(_Aperture):
         self._check(("width", "height"))
 
     def _weights(self):
+        from scipy.special import beta  # here: scipy.special costs ~0.1 s to import
+
         C, p = self.pedestal, self.taper_exponent
         return C, p, 2.0 * C, (1.0 - C) * beta(0.5, p + 1.0)  # ∫C dx, ∫(1−C)(1−x²)^p dx over [−1, 1]
 
     @property
     def taper_efficiency(self) -> float:
         """``((∫f dx)² / (2∫f² dx))²`` — the 1-D efficiency once per axis."""
+        from scipy.special import beta
+
         C, p, w1, w2 = self._weights()
         f2 = 2.0 * C * C + 2.0 * C * (1.0 - C) * beta(0.5, p + 1.0) + (1.0 - C) ** 2 * beta(0.5, 2.0 * p + 1.0)
         return ((w1 + w2) ** 2 / (2.0 * f2)) ** 2
@@ -373,6 +378,8 @@ def boresight_d0(antenna: Dish | Panel) -> float:
 def difference_normalisation(antenna: Dish | Panel) -> float:
     """``c = √(∫f² / ∫x²f²)`` over the aperture (unit radius / half-length): the monopulse
     difference illumination ``c·x·f`` radiates the power of the sum illumination ``f``."""
+    from scipy.special import beta
+
     C, p = antenna.pedestal, antenna.taper_exponent
     if isinstance(antenna, Dish):  # ∫f² dA = 2π·∫f² r dr, ∫x²f² dA = π·∫f² r³ dr
         i1 = C * C / 2.0 + C * (1.0 - C) / (p + 1.0) + (1.0 - C) ** 2 / (2.0 * (2.0 * p + 1.0))

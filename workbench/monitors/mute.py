@@ -47,14 +47,12 @@ from __future__ import annotations
 import math
 from typing import Literal
 
-import numba as nb
 import numpy as np
 from pydantic import model_validator
 
 from workbench.components import (
     FLAG,
     MONITORS,
-    STEP_SIGNATURE,
     Fields,
     Input,
     Model,
@@ -63,6 +61,7 @@ from workbench.components import (
     Positive,
     Section,
     bus as B,
+    step_kernel,
 )
 from workbench.components.contract import Spec
 from workbench.errors import WorkbenchError
@@ -136,7 +135,7 @@ boresight (dish frame) and the DH table. With ``rf``: the input ``los`` is the R
 P, S, I = SPEC.P, SPEC.S, SPEC.I
 
 
-@nb.njit(STEP_SIGNATURE, cache=True)
+@step_kernel
 def mute_monitor_step(f, i, s, bus, k):
     """The estimated (or, ideally, true) pointing error, its bound, the mute logic."""
     e = math.inf

@@ -293,6 +293,8 @@ def misalignment_matrix(misalignment_mrad) -> np.ndarray:
     m = np.asarray(misalignment_mrad, dtype=float) * 1e-3
     if m.shape == (3, 3):
         return np.eye(3) + m
+    if not m.any():  # aligned: the identity, without scipy's ~50 ms import
+        return np.eye(3)
     from scipy.spatial.transform import Rotation
 
     return Rotation.from_rotvec(m).as_matrix().T

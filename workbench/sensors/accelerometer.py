@@ -9,10 +9,9 @@ from __future__ import annotations
 
 from typing import Literal
 
-import numba as nb
 import numpy as np
 
-from workbench.components import SENSORS, STEP_SIGNATURE
+from workbench.components import SENSORS, step_kernel
 from workbench.components.schema import NonNegative, Positive
 from workbench.sensors._imu import (
     G0,
@@ -46,7 +45,7 @@ class AccelerometerConfig(InertialConfig):
 SPEC = imu_spec("m/s²")
 
 
-@nb.njit(STEP_SIGNATURE, cache=True)
+@step_kernel
 def accelerometer_step(f, i, s, bus, k):
     """3-axis accelerometer: specific force ``a − g`` at its position, in the sensor frame."""
     imu_motion(f, i, s, bus, True)

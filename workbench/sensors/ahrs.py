@@ -69,15 +69,15 @@ from pydantic import model_validator
 from workbench.components import (
     FLAG,
     SENSORS,
-    STEP_SIGNATURE,
     Fields,
     Model,
     Output,
     Spec,
     bus as B,
+    step_kernel,
 )
 from workbench.components.schema import NonNegative, Positive, Section
-from workbench.models.angles import wrap
+from workbench.models.angles import atan2_fast, wrap
 from workbench.models.kinematics_nb import _cross, rpy_rotation
 from workbench.sensors._noise import HEADER, noise_prepare
 
@@ -186,8 +186,8 @@ def apparent_vertical(f, bus, roll, pitch, yaw):
     fx = bus[B.VEH_ACCEL] + R[0] * b0 + R[1] * b1 + R[2] * b2
     fy = bus[B.VEH_ACCEL + 1] + R[3] * b0 + R[4] * b1 + R[5] * b2
     fz = bus[B.VEH_ACCEL + 2] + R[6] * b0 + R[7] * b1 + R[8] * b2 + G0
-    h = math.hypot(fx, fy)
-    scale = math.atan2(h, fz) / h if h > 1e-12 else 1.0 / fz
+    h = math.sqrt(fx * fx + fy * fy)
+    scale = atan2_fast(h, fz) / h if h > 1e-12 else 1.0 / fz
     return scale * fy, -scale * fx
 
 
@@ -213,11 +213,11 @@ def rotated_rpy(roll, pitch, yaw, tx, ty, h):
     m22 = e20 * R[2] + e21 * R[5] + e22 * R[8]
     ch, sh = math.cos(h), math.sin(h)  # Rz(h) turns rows 0 and 1, keeps row 2
     n00, n10 = ch * m00 - sh * m10, sh * m00 + ch * m10
-    return (math.atan2(m21, m22), math.atan2(-m20, math.hypot(m21, m22)),
-            wrap(math.atan2(n10, n00)))
+    return (atan2_fast(m21, m22), atan2_fast(-m20, math.sqrt(m21 * m21 + m22 * m22)),
+            wrap(atan2_fast(n10, n00)))
 
 
-@nb.njit(STEP_SIGNATURE, cache=True)
+@step_kernel
 def ahrs_step(f, i, s, bus, k):
     """One run: the levelling filter and the delay line; on a sample step, the delayed true
     attitude turned by the error rotation, and its time stamp."""

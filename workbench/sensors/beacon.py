@@ -62,19 +62,18 @@ import math
 from functools import lru_cache
 from typing import Annotated, Literal
 
-import numba as nb
 import numpy as np
 from pydantic import Field, model_validator
 
 from workbench.components import (
     FLAG,
     SENSORS,
-    STEP_SIGNATURE,
     Fields,
     Model,
     Output,
     Spec,
     bus as B,
+    step_kernel,
 )
 from workbench.components.schema import NonNegative, Positive, Section
 from workbench.errors import ParameterError, WorkbenchError
@@ -256,7 +255,7 @@ def monopulse_ratio(antenna, direction) -> np.ndarray:
 
 
 # --------------------------------------------------------------------------------------------- step
-@nb.njit(STEP_SIGNATURE, cache=True)
+@step_kernel
 def beacon_step(f, i, s, bus, k):
     """One reading: the true line of sight through the pattern, blockage and scintillation into
     the link budget, the detector's noisy estimate (and the monopulse ratio), the delay line and

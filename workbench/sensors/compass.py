@@ -33,12 +33,12 @@ from pydantic import Field, model_validator
 from workbench.components import (
     FLAG,
     SENSORS,
-    STEP_SIGNATURE,
     Fields,
     Model,
     Output,
     Spec,
     bus as B,
+    step_kernel,
 )
 from workbench.components.schema import NonNegative, Positive, Section
 from workbench.errors import WorkbenchError
@@ -126,7 +126,7 @@ def _true_heading(f, i, s, bus):
     return 0.0, 0.0  # heading undefined when looking straight up
 
 
-@nb.njit(STEP_SIGNATURE, cache=True)
+@step_kernel
 def compass_step(f, i, s, bus, k):
     """Heading aid: ENU yaw of the vehicle x axis (base) or of the boresight (dish) and a validity
     flag; a dropped sample holds the last valid reading with flag 0."""

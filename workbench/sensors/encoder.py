@@ -16,12 +16,11 @@ from __future__ import annotations
 import math
 from typing import Annotated, Literal
 
-import numba as nb
 import numpy as np
 from pydantic import Field
 
 from workbench import AXES
-from workbench.components import SENSORS, STEP_SIGNATURE, Fields, Model, Output, Spec, bus as B
+from workbench.components import SENSORS, Fields, Model, Output, Spec, bus as B, step_kernel
 from workbench.components.schema import Positive, Section
 from workbench.errors import WorkbenchError
 
@@ -47,7 +46,7 @@ the first sample (incremental)."""
 P, S, I = SPEC.P, SPEC.S, SPEC.I
 
 
-@nb.njit(STEP_SIGNATURE, cache=True)
+@step_kernel
 def encoder_step(f, i, s, bus, k):
     """Joint encoders: the angle quantised to whole counts (floor, as a counter reads)."""
     out = i[I.out]

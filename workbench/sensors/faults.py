@@ -25,11 +25,10 @@ from __future__ import annotations
 import math
 from typing import Annotated, Literal
 
-import numba as nb
 import numpy as np
 from pydantic import Field
 
-from workbench.components import FAULTS, STEP_SIGNATURE, Fields, Model, Spec
+from workbench.components import FAULTS, Fields, Model, Spec, step_kernel
 from workbench.components.schema import NonNegative, Positive, Section
 from workbench.errors import WorkbenchError
 
@@ -69,7 +68,7 @@ NFF, NIF, NSF = RECORD.size, INT_RECORD.size, STATE_RECORD.size
 I0 = SPEC.wiring.size
 
 
-@nb.njit(STEP_SIGNATURE, cache=True)
+@step_kernel
 def faults_step(f, i, s, bus, k):
     """Apply the active faults to the outputs of the sensors that sampled at step ``k``."""
     n = i[I.count]

@@ -20,10 +20,9 @@ from __future__ import annotations
 
 from typing import Literal
 
-import numba as nb
 import numpy as np
 
-from workbench.components import SENSORS, STEP_SIGNATURE, Fields, Model, Output, Spec, bus as B
+from workbench.components import SENSORS, Fields, Model, Output, Spec, bus as B, step_kernel
 from workbench.components.schema import NonNegative, Positive, Section
 from workbench.models.kinematics_nb import rpy_to_matrix
 from workbench.sensors._noise import HEADER, noise_prepare
@@ -53,7 +52,7 @@ then the delay line (3 per sample of latency), then the noise rows (3 normals pe
 P, S, I = SPEC.P, SPEC.S, SPEC.I
 
 
-@nb.njit(STEP_SIGNATURE, cache=True)
+@step_kernel
 def gnss_step(f, i, s, bus, k):
     """The antenna's velocity ``v_ref + R·(ω × r)`` (world), plus noise, through the delay line."""
     R = s[S.R:S.R + 9]

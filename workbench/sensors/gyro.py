@@ -10,10 +10,9 @@ from __future__ import annotations
 import math
 from typing import Literal
 
-import numba as nb
 import numpy as np
 
-from workbench.components import SENSORS, STEP_SIGNATURE, bus as B
+from workbench.components import SENSORS, bus as B, step_kernel
 from workbench.components.schema import NonNegative, Positive
 from workbench.models.kinematics_nb import rpy_to_matrix
 from workbench.sensors._imu import (
@@ -49,7 +48,7 @@ class GyroConfig(InertialConfig):
 SPEC = imu_spec("rad/s")
 
 
-@nb.njit(STEP_SIGNATURE, cache=True)
+@step_kernel
 def gyro_step(f, i, s, bus, k):
     """3-axis gyro: inertial angular rate of its mount, in the sensor frame, through the errors.
 

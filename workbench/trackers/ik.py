@@ -56,13 +56,11 @@ from __future__ import annotations
 import math
 from typing import Literal
 
-import numba as nb
 import numpy as np
 
 from workbench import AXES
 from workbench.components import (
     FLAG,
-    STEP_SIGNATURE,
     TRACKERS,
     Fields,
     Input,
@@ -70,6 +68,7 @@ from workbench.components import (
     Output,
     Spec,
     bus as B,
+    step_kernel,
 )
 from workbench.components.schema import Positive, Section
 from workbench.errors import WorkbenchError
@@ -151,7 +150,7 @@ horizontal length, elevation and azimuth (computed with it, for the RF offset)."
 P, S, I = SPEC.P, SPEC.S, SPEC.I
 
 
-@nb.njit(STEP_SIGNATURE, cache=True)
+@step_kernel
 def tracker_step(f, i, s, bus, k):
     """IK of the line of sight under the estimated attitude; rate-limited during acquisition."""
     rpy = s[S.rpy:S.rpy + 3]
