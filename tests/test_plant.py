@@ -162,6 +162,30 @@ def test_batch_equals_loop_of_single_runs_bit_for_bit(law):
         assert np.array_equal(qi, qb[i]) and np.array_equal(vi, vb[i])
 
 
+@pytest.mark.parametrize("law", ["sign", "stick-slip", "stribeck"])
+def test_lanes_of_a_large_batch_are_the_single_runs_bit_for_bit(law):
+    """A batch of several lane blocks (the last one partial), one broadcast torque, a base
+    acceleration per run, initial rates, a torque limit and decimation: each run is its own
+    single run, bit for bit, through the breakaways and stops the noise gives."""
+    rng = np.random.default_rng(11)
+    n, steps = 301, 400
+    tau = rng.normal(0, 6, (steps, 3))
+    alpha = rng.normal(0, 2, (n, steps, 3))
+    J = rng.uniform(0.5, 3, (n, 3))
+    T = rng.uniform(0.0, 6, (n, 3))
+    qd0 = rng.normal(0, 0.3, (n, 3))
+    qd0[::5] = 0.0  # some runs start at rest
+    kw = dict(T_static=T * 1.3, width=0.02) if law == "stribeck" else {}
+    qb, vb = simulate_siso(tau, DT, J, 0.1, T, friction=law, qd0=qd0, tau_max=8.0,
+                           base_accel=alpha, decimate=3, **kw)
+    assert qb.shape == (n, steps // 3, 3)
+    for i in list(range(0, n, 37)) + [n - 1]:
+        kwi = {k: (x if np.isscalar(x) else x[i]) for k, x in kw.items()}
+        qi, vi = simulate_siso(tau, DT, J[i], 0.1, T[i], friction=law, qd0=qd0[i], tau_max=8.0,
+                               base_accel=alpha[i], decimate=3, **kwi)
+        assert np.array_equal(qi, qb[i]) and np.array_equal(vi, vb[i]), i
+
+
 def test_broadcast_one_input_many_parameter_sets():
     tau = np.tile([2.0, 1.0, 0.5], (800, 1))
     J = np.array([[1.0, 1, 1], [2, 2, 2], [4, 4, 4]])

@@ -32,6 +32,7 @@ from workbench.errors import ParameterError
 from workbench.models.plant.friction import (
     DEFAULT_LAW,
     DEFAULT_WIDTH,
+    STICK_SLIP,
     STRIBECK,
     TANH,
     has_stiction,
@@ -189,18 +190,81 @@ def _run_one(tau, alpha, has_alpha, p, q0, v0, dt, law, decimate, q_out, v_out):
             row += 1
 
 
+@nb.njit(cache=True, inline="always")
+def _lane_pass(law, stiction, L, q, v, u, iJ, b, Tc, Ts, w, h, q1, v1, fix):
+    """One step of ``L`` independent axes (lanes) on :func:`step_axis`'s common paths, without a
+    branch: the sliding RK4 step (or the stuck axis held) into ``q1``, ``v1``, and ``fix`` set
+    where the step needs :func:`step_axis` itself (a start from rest, a stop inside the step).
+    The same arithmetic as :func:`step_axis` on those paths: the same bits."""
+    for j in range(L):
+        vj, uj = v[j], u[j]
+        s = (1.0 if vj > 0.0 else -1.0) if stiction else 0.0
+        qn, vn = _rk4(law, q[j], vj, s, uj, iJ[j], b[j], Tc[j], Ts[j], w[j], h)
+        stuck = stiction & (vj == 0.0) & (abs(uj) <= Ts[j])
+        q1[j] = q[j] if stuck else qn
+        v1[j] = 0.0 if stuck else vn
+        fix[j] = stiction & (not stuck) & ((vj == 0.0) | (vn * s <= 0.0))
+
+
 @nb.njit(cache=True, parallel=True)
-def _run_batch(tau, alpha, has_alpha, params, q0, v0, dt, law, decimate, q_out, v_out):
-    """Batch of independent runs; every input's leading axis is the batch size or 1 (broadcast)."""
+def _run_lanes(tau, alpha, has_alpha, params, q0, v0, dt, law, decimate, block, q_out, v_out):
+    """A batch of independent runs (every input's leading axis the batch size or 1, broadcast) as
+    lanes: blocks of ``block`` runs, each block's 3·block axes advanced together step by step —
+    structure of arrays, the common path in one branch-free pass the compiler vectorises, the
+    rare events (a breakaway, a stop inside the step) by :func:`step_axis` lane by lane. The
+    results are :func:`_run_one`'s, bit for bit; the blocks run in parallel."""
     n = q_out.shape[0]
-    for j in nb.prange(n):
-        i = np.int64(j)  # the parfor index is unsigned; mixing it with 0 would give a float
-        ti = i if tau.shape[0] > 1 else 0
-        ai = i if alpha.shape[0] > 1 else 0
-        pi = i if params.shape[0] > 1 else 0
-        si = i if q0.shape[0] > 1 else 0
-        _run_one(tau[ti], alpha[ai], has_alpha, params[pi], q0[si], v0[si], dt, law, decimate,
-                 q_out[i], v_out[i])
+    stiction = has_stiction(law)
+    for bi in nb.prange((n + block - 1) // block):
+        b0 = np.int64(bi) * block  # the parfor index is unsigned
+        m = min(block, n - b0)
+        L = 3 * m
+        q, v, u, q1, v1 = np.empty(L), np.empty(L), np.empty(L), np.empty(L), np.empty(L)
+        J, iJ, b, Tc, Ts = np.empty(L), np.empty(L), np.empty(L), np.empty(L), np.empty(L)
+        w, tmax = np.empty(L), np.empty(L)
+        fix = np.zeros(L, dtype=np.bool_)
+        for r in range(m):  # lane 3·r + axis: run b0 + r
+            i = b0 + r
+            pi = i if params.shape[0] > 1 else 0
+            si = i if q0.shape[0] > 1 else 0
+            for a in range(3):
+                j = 3 * r + a
+                J[j], b[j] = params[pi, a, P_J], params[pi, a, P_B]
+                iJ[j] = 1.0 / J[j]
+                Tc[j], Ts[j] = params[pi, a, P_TC], params[pi, a, P_TS]
+                w[j], tmax[j] = params[pi, a, P_WIDTH], params[pi, a, P_TMAX]
+                q[j], v[j] = q0[si, a], v0[si, a]
+        row = 0
+        for k in range(tau.shape[1]):
+            for r in range(m):
+                i = b0 + r
+                ti = i if tau.shape[0] > 1 else 0
+                ai = i if alpha.shape[0] > 1 else 0
+                for a in range(3):
+                    j = 3 * r + a
+                    u[j] = net_torque(tau[ti, k, a], tmax[j], J[j],
+                                      alpha[ai, k, a] if has_alpha else 0.0)
+            if law == STICK_SLIP:  # the default law: its friction a constant, the pass vectorises
+                _lane_pass(STICK_SLIP, True, L, q, v, u, iJ, b, Tc, Ts, w, dt, q1, v1, fix)
+            else:
+                _lane_pass(law, stiction, L, q, v, u, iJ, b, Tc, Ts, w, dt, q1, v1, fix)
+            for j in range(L):
+                if fix[j]:
+                    q1[j], v1[j] = step_axis(law, q[j], v[j], u[j], J[j], b[j], Tc[j], Ts[j],
+                                             w[j], dt)
+            q, q1 = q1, q  # the new state becomes the current one: no copy
+            v, v1 = v1, v
+            if (k + 1) % decimate == 0:
+                for r in range(m):
+                    for a in range(3):
+                        q_out[b0 + r, row, a] = q[3 * r + a]
+                        v_out[b0 + r, row, a] = v[3 * r + a]
+                row += 1
+
+
+LANE_BLOCK = 128
+"""Runs per block of :func:`_run_lanes` (fewer for a small batch, so that every thread gets
+blocks): 384 lanes, whose 13 arrays (40 kB) stay in the core's cache."""
 
 
 def _per_axis(name, value, batch_ok=True):
@@ -334,7 +398,8 @@ def simulate_siso(tau, dt, J, b, T, friction=DEFAULT_LAW, q0=0.0, qd0=0.0, *, T_
         _run_one(args[0][0], args[1][0], args[2], params[0], args[4][0], args[5][0], *args[6:],
                  q_out[0], v_out[0])
     else:
-        _run_batch(*args, q_out, v_out)
+        block = max(1, min(LANE_BLOCK, -(-n // (4 * nb.get_num_threads()))))
+        _run_lanes(*args, block, q_out, v_out)
     if not batched:
         return q_out[0], v_out[0]
     return q_out, v_out
