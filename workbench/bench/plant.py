@@ -108,7 +108,7 @@ def _bench_batch(ctx: Context) -> list[Result]:
         rate = n * steps * 3 / secs
         name = "batch_axis_steps_per_s" if n == sizes[-1] else f"batch_axis_steps_per_s[{n}]"
         res = Result(name, rate, "axis-steps/s", "python_rk4_axis_steps_per_s", rate / py_rate)
-        results.append(with_target(res, ">=", 1e8) if n == sizes[-1] else res)
+        results.append(with_target(res, ">=", 3e8) if n == sizes[-1] else res)  # issue #16
     # The largest batch again, with fresh output arrays and with a white-noise torque.
     fresh = median_time(lambda: simulate_siso(tau, dt, J, 0.2, T), 3)
     noise = rng.normal(0.0, 12.0, (steps, 3))

@@ -210,11 +210,13 @@ def _lane_pass(law, stiction, L, q, v, u, iJ, b, Tc, Ts, w, h, q1, v1, fix):
 def _run_lanes(tau, alpha, has_alpha, params, q0, v0, dt, law, decimate, block, q_out, v_out):
     """A batch of independent runs (every input's leading axis the batch size or 1, broadcast) as
     lanes: blocks of ``block`` runs, each block's 3·block axes advanced together step by step —
-    structure of arrays, the common path in one branch-free pass the compiler vectorises, the
-    rare events (a breakaway, a stop inside the step) by :func:`step_axis` lane by lane. The
-    results are :func:`_run_one`'s, bit for bit; the blocks run in parallel."""
+    structure of arrays (lane ``a·m + r``: axis ``a`` of the block's run ``r``), the common path in
+    one branch-free pass the compiler vectorises, the rare events (a breakaway, a stop inside the
+    step) by :func:`step_axis` lane by lane. The results are :func:`_run_one`'s, bit for bit; the
+    blocks run in parallel."""
     n = q_out.shape[0]
     stiction = has_stiction(law)
+    shared = tau.shape[0] == 1 and not has_alpha  # one torque history for all: clamped per lane
     for bi in nb.prange((n + block - 1) // block):
         b0 = np.int64(bi) * block  # the parfor index is unsigned
         m = min(block, n - b0)
@@ -223,12 +225,12 @@ def _run_lanes(tau, alpha, has_alpha, params, q0, v0, dt, law, decimate, block, 
         J, iJ, b, Tc, Ts = np.empty(L), np.empty(L), np.empty(L), np.empty(L), np.empty(L)
         w, tmax = np.empty(L), np.empty(L)
         fix = np.zeros(L, dtype=np.bool_)
-        for r in range(m):  # lane 3·r + axis: run b0 + r
-            i = b0 + r
-            pi = i if params.shape[0] > 1 else 0
-            si = i if q0.shape[0] > 1 else 0
-            for a in range(3):
-                j = 3 * r + a
+        for a in range(3):
+            for r in range(m):
+                i = b0 + r
+                pi = i if params.shape[0] > 1 else 0
+                si = i if q0.shape[0] > 1 else 0
+                j = a * m + r
                 J[j], b[j] = params[pi, a, P_J], params[pi, a, P_B]
                 iJ[j] = 1.0 / J[j]
                 Tc[j], Ts[j] = params[pi, a, P_TC], params[pi, a, P_TS]
@@ -236,14 +238,20 @@ def _run_lanes(tau, alpha, has_alpha, params, q0, v0, dt, law, decimate, block, 
                 q[j], v[j] = q0[si, a], v0[si, a]
         row = 0
         for k in range(tau.shape[1]):
-            for r in range(m):
-                i = b0 + r
-                ti = i if tau.shape[0] > 1 else 0
-                ai = i if alpha.shape[0] > 1 else 0
-                for a in range(3):
-                    j = 3 * r + a
-                    u[j] = net_torque(tau[ti, k, a], tmax[j], J[j],
-                                      alpha[ai, k, a] if has_alpha else 0.0)
+            for a in range(3):
+                if shared:  # net_torque without a base acceleration: the clamp alone, same bits
+                    x = tau[0, k, a]
+                    for r in range(m):
+                        j = a * m + r
+                        u[j] = min(max(x, -tmax[j]), tmax[j])
+                else:
+                    for r in range(m):
+                        i = b0 + r
+                        ti = i if tau.shape[0] > 1 else 0
+                        ai = i if alpha.shape[0] > 1 else 0
+                        j = a * m + r
+                        u[j] = net_torque(tau[ti, k, a], tmax[j], J[j],
+                                          alpha[ai, k, a] if has_alpha else 0.0)
             if law == STICK_SLIP:  # the default law: its friction a constant, the pass vectorises
                 _lane_pass(STICK_SLIP, True, L, q, v, u, iJ, b, Tc, Ts, w, dt, q1, v1, fix)
             else:
@@ -257,14 +265,14 @@ def _run_lanes(tau, alpha, has_alpha, params, q0, v0, dt, law, decimate, block, 
             if (k + 1) % decimate == 0:
                 for r in range(m):
                     for a in range(3):
-                        q_out[b0 + r, row, a] = q[3 * r + a]
-                        v_out[b0 + r, row, a] = v[3 * r + a]
+                        q_out[b0 + r, row, a] = q[a * m + r]
+                        v_out[b0 + r, row, a] = v[a * m + r]
                 row += 1
 
 
-LANE_BLOCK = 128
+LANE_BLOCK = 64
 """Runs per block of :func:`_run_lanes` (fewer for a small batch, so that every thread gets
-blocks): 384 lanes, whose 13 arrays (40 kB) stay in the core's cache."""
+blocks): 192 lanes, whose 13 arrays (20 kB) stay in the core's first-level cache."""
 
 
 def _per_axis(name, value, batch_ok=True):
