@@ -37,37 +37,51 @@ def _in_project(py_file: str) -> bool:
 
 
 @functools.lru_cache(maxsize=1)
-def project_stamp() -> bytes:
-    """Hash of every project source file that mentions numba (computed once per process)."""
-    digest = hashlib.sha256()
+def _stamps() -> tuple[bytes, bytes]:
+    """``(project_stamp, source_stamp)``: one pass over the project's source files."""
+    kernels, sources = hashlib.sha256(), hashlib.sha256()
     for package in _PACKAGES:
         for path in sorted((_ROOT / package).rglob("*.py")):
             data = path.read_bytes()
+            name, digest = str(path.relative_to(_ROOT)).encode(), hashlib.sha256(data).digest()
+            sources.update(name)
+            sources.update(digest)
             if b"numba" in data:
-                digest.update(str(path.relative_to(_ROOT)).encode())
-                digest.update(hashlib.sha256(data).digest())
-    return digest.digest()
+                kernels.update(name)
+                kernels.update(digest)
+    return kernels.digest(), sources.digest()
 
 
-@functools.lru_cache(maxsize=1)
+def project_stamp() -> bytes:
+    """Hash of every project source file that mentions numba (computed once per process)."""
+    return _stamps()[0]
+
+
 def source_stamp() -> bytes:
     """Hash of every project source file (computed once per process): the stamp of design-time
     results (:mod:`workbench.components.design_cache`), which any Python file may shape."""
-    digest = hashlib.sha256()
-    for package in _PACKAGES:
-        for path in sorted((_ROOT / package).rglob("*.py")):
-            digest.update(str(path.relative_to(_ROOT)).encode())
-            digest.update(hashlib.sha256(path.read_bytes()).digest())
-    return digest.digest()
+    return _stamps()[1]
+
+
+_WRITABLE: set[str] = set()
+"""Cache folders already found writable in this process."""
 
 
 class _ProjectStamp:
-    """Mixin: the project-wide stamp, with the function's own source stamp for code outside it."""
+    """Mixin: the project-wide stamp, with the function's own source stamp for code outside it;
+    a cache folder checked once per process (numba checks it for every cached function, with a
+    temporary file: ~20 ms for the ~225 kernels a run's imports declare)."""
 
     def get_source_stamp(self):
         if _in_project(getattr(self, "_py_file", "")):
             return project_stamp()
         return (project_stamp(), super().get_source_stamp())
+
+    def ensure_cache_path(self):
+        path = self.get_cache_path()
+        if path not in _WRITABLE:
+            super().ensure_cache_path()
+            _WRITABLE.add(path)
 
 
 class ProjectUserProvidedLocator(_ProjectStamp, caching.UserProvidedCacheLocator):

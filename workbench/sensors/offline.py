@@ -11,12 +11,27 @@ from workbench.components import STEP_FUNCTION, bus as B
 _F1, _F2, _I1 = nb.types.float64[::1], nb.types.float64[:, ::1], nb.types.int64[::1]
 
 
-@nb.njit(nb.types.int64(STEP_FUNCTION, _F1, _I1, _F1, nb.types.int64, _F2, _F1, nb.types.int64,
-                        nb.types.int64, nb.types.float64, nb.types.int64, nb.types.int64, _F2),
-         cache=True)
+_DRIVE_SIGNATURE = nb.types.int64(STEP_FUNCTION, _F1, _I1, _F1, nb.types.int64, _F2, _F1,
+                                  nb.types.int64, nb.types.int64, nb.types.float64, nb.types.int64,
+                                  nb.types.int64, _F2)
+
+
 def drive_loop(step, f, i, s, every, truth, bus, k0, n, dt, out_offset, row0, out):
     """Plant steps ``k0 … k0+n-1`` offline: loop block from ``truth`` (one row per step, or one
-    row held), ``bus[TIME] = k·dt``, the step on ``k % every == 0``, its slot into ``out``."""
+    row held), ``bus[TIME] = k·dt``, the step on ``k % every == 0``, its slot into ``out``.
+
+    Compiled at its signature on the first call, not when the module is imported: the component
+    discovery imports this module in every run, which never drives a sensor offline."""
+    global _compiled_drive_loop
+    if _compiled_drive_loop is None:
+        _compiled_drive_loop = nb.njit(_DRIVE_SIGNATURE, cache=True)(_drive_loop)
+    return _compiled_drive_loop(step, f, i, s, every, truth, bus, k0, n, dt, out_offset, row0, out)
+
+
+_compiled_drive_loop = None
+
+
+def _drive_loop(step, f, i, s, every, truth, bus, k0, n, dt, out_offset, row0, out):
     width = out.shape[1]
     row = row0
     for r in range(n):
