@@ -31,6 +31,7 @@ from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
+import numba
 import numpy as np
 from numba import types
 
@@ -55,8 +56,6 @@ def step_kernel(step: Callable) -> Any:
     them: a step typed in its decorator would be loaded from numba's cache at import (3–10 ms
     each, ~80 ms for the shipped components a run does not use). ``@numba.njit(STEP_SIGNATURE)``
     is as good a step; it is only loaded eagerly."""
-    import numba
-
     return numba.njit(cache=True)(step)
 
 KINDS = ("sensor", "fault", "estimator", "tracker", "controller", "monitor")

@@ -3,6 +3,8 @@ in a run, without the plant (tests, noise studies, feeding estimators from a rec
 
 from __future__ import annotations
 
+import functools
+
 import numba as nb
 import numpy as np
 
@@ -18,17 +20,16 @@ _DRIVE_SIGNATURE = nb.types.int64(STEP_FUNCTION, _F1, _I1, _F1, nb.types.int64, 
 
 def drive_loop(step, f, i, s, every, truth, bus, k0, n, dt, out_offset, row0, out):
     """Plant steps ``k0 … k0+n-1`` offline: loop block from ``truth`` (one row per step, or one
-    row held), ``bus[TIME] = k·dt``, the step on ``k % every == 0``, its slot into ``out``.
-
-    Compiled at its signature on the first call, not when the module is imported: the component
-    discovery imports this module in every run, which never drives a sensor offline."""
-    global _compiled_drive_loop
-    if _compiled_drive_loop is None:
-        _compiled_drive_loop = nb.njit(_DRIVE_SIGNATURE, cache=True)(_drive_loop)
-    return _compiled_drive_loop(step, f, i, s, every, truth, bus, k0, n, dt, out_offset, row0, out)
+    row held), ``bus[TIME] = k·dt``, the step on ``k % every == 0``, its slot into ``out``."""
+    return _drive_kernel()(step, f, i, s, every, truth, bus, k0, n, dt, out_offset, row0, out)
 
 
-_compiled_drive_loop = None
+@functools.cache
+def _drive_kernel():
+    """:func:`_drive_loop` compiled at its signature on the first call, not when the module is
+    imported: the component discovery imports this module in every run, which never drives a
+    sensor offline."""
+    return nb.njit(_DRIVE_SIGNATURE, cache=True)(_drive_loop)
 
 
 def _drive_loop(step, f, i, s, every, truth, bus, k0, n, dt, out_offset, row0, out):
